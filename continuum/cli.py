@@ -1,0 +1,51 @@
+"""``granflow continuum ...``: run a case, verify the core."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    top = subparsers.add_parser("continuum", help="1D depth-averaged finite volume solver")
+    group = top.add_subparsers(dest="continuum_command", required=True, metavar="CONTINUUM_COMMAND")
+
+    run = group.add_parser("run", help="run a case declared in TOML; writes DIR/solution.h5 and figures")
+    run.add_argument("case", type=Path, help="case TOML file")
+    run.add_argument("--out", type=Path, required=True, help="output folder")
+    run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    run.set_defaults(handler=_run)
+
+    verify = group.add_parser("verify", help="run the verification suite and write its report")
+    verify.add_argument("--out", type=Path, required=True, help="output folder for report.md, CSV, PNG")
+    verify.add_argument("--quick", action="store_true", help="coarser grids (about a minute)")
+    verify.set_defaults(handler=_verify)
+
+
+def _run(args) -> int:
+    from continuum.cases import Case
+    from continuum.solver import Progress, solve
+
+    case = Case.from_toml(args.case)            # validates everything before any work
+    print(f"granflow: {case.name}: {case.model}, {case.grid.cells} cells, {case.numerics.solver} "
+          f"order {case.numerics.order}, t_end = {case.t_end} s", file=sys.stderr)
+    solution = solve(case, progress=Progress())
+    path = solution.write(args.out / "solution.h5")
+    if not args.no_plots:
+        from continuum.plots import plot_evolution
+        plot_evolution(solution, args.out, title=case.name)
+    summary = {"solution": str(path), "steps": solution.steps, "rejected_steps": solution.rejected_steps,
+               "wall_time_s": round(solution.wall_time, 4),
+               "conservation_error": solution.conservation_error}
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _verify(args) -> int:
+    from continuum.verify import run_verification
+    from continuum.verify_report import write_report
+
+    results = run_verification(quick=args.quick, progress=lambda m: print(m, file=sys.stderr, flush=True))
+    report = write_report(results, args.out)
+    print(f"granflow: verification report written to {report}")
+    return 0
