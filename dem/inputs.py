@@ -165,9 +165,10 @@ def build_deck(scene: Scene, *, tilt: float = 0.0, include_geometry: bool = True
                             contacts=contacts)
     if scene.weir_span is not None:
         y0, y1 = scene.weir_span
-        # The block spans the width; when x is periodic it reaches past the box (the region
-        # is not wrapped, so it must cover grains anywhere in x).
-        x0, x1 = (0.0, width) if scene.walls.side_walls else (-d, width + d)
+        # The block reaches a diameter past both sides of the box: its end faces then never
+        # touch a grain (a grain touching more than three faces of a block is a LAMMPS error),
+        # and with a periodic width the unwrapped region still covers every grain.
+        x0, x1 = -d, width + d
         physics += fragment("weir_wall", x0=x0, x1=x1, y0=y0, y1=y1, h=ch.weir_height * d,
                             wall_args=wall.lammps_args(), contacts=contacts)
     physics += fragment("gravity", tilt=tilt, g=GRAVITY)

@@ -187,9 +187,13 @@ class _Runner:
                 self._tilt(ph.steps)
                 self.cmd(ph.after)
             elif name == "flow":
+                self.cmd(ph.before)
                 verdict, reason, steady_time, trends = self._flow(ph.steps)
+                self.cmd(ph.after)
             elif name == "sample":
+                self.cmd(ph.before)
                 frames = self._sample(ph.steps)
+                self.cmd(ph.after)
             self.phases[name] = {"steps": self.step - step0, "time": self._now() - t0,
                                  "wall_time": time.perf_counter() - w0}
             if name in ("settle", "tilt"):
@@ -280,7 +284,8 @@ class _Runner:
         if with_stress:
             self.cmd(f"fix storestress all ave/atom 1 1 {self.sample_every} c_pairstress[*]\n")
         # Frames on multiples of sample_every (fix ave/atom produces its values there).
-        end = self.step + steps
+        end = -(-(self.step + steps) // self.sample_every) * self.sample_every
+        steps = end - self.step
         g = self.gather()
         writer = None
         if self.rank == 0:
