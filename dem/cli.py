@@ -11,3 +11,4 @@ def register(subparsers) -> None:
     # One line per concern; each module defines register(group).
     from dem import run_commands
     run_commands.register(group)
+    from dem import analysis_commands; analysis_commands.register(group)
