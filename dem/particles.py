@@ -193,6 +193,7 @@ class ParticleWriter:
 @dataclass(frozen=True)
 class _DumpIndex:
     offsets: np.ndarray  # byte offset of each frame's atom lines
+    ends: np.ndarray  # byte offset just after them
     n_atoms: int
     columns: tuple[str, ...]
     box: np.ndarray  # (T, 3, 2) box bounds
@@ -339,8 +340,7 @@ class ParticleFrames:
         with open(self.path, "rb") as fh:
             for t in indices:
                 fh.seek(int(d.offsets[t]))
-                lines = [fh.readline() for _ in range(n)]
-                data = _parse_rows(b"".join(lines), n, m, self.path, t)
+                data = _parse_rows(fh.read(int(d.ends[t] - d.offsets[t])), n, m, self.path, t)
                 order = np.argsort(data[:, id_col], kind="stable")
                 data = data[order]
                 if not np.array_equal(data[:, id_col].astype(np.int64), self.ids):
@@ -361,6 +361,24 @@ def _parse_rows(text: bytes, n: int, m: int, path, t) -> np.ndarray:
     if flat.size != n * m:
         raise ParticleDataError(f"{path}: frame {t} is truncated or malformed ({flat.size} numbers, expected {n * m})")
     return flat.reshape(n, m)
+
+
+def _skip_lines(fh, n: int, chunk: int = 1 << 20) -> bool:
+    """Move ``fh`` (binary) past the next n lines; False if the file ends first."""
+    while n > 0:
+        start = fh.tell()
+        buf = fh.read(chunk)
+        if not buf:
+            return False
+        k = buf.count(b"\n")
+        if k >= n:
+            pos = int(np.flatnonzero(np.frombuffer(buf, dtype=np.uint8) == 10)[n - 1])
+            fh.seek(start + pos + 1)
+            return True
+        n -= k
+        if len(buf) < chunk:  # last line without a newline counts as a line
+            return n == 1 and not buf.endswith(b"\n")
+    return True
 
 
 def _position_columns(cols) -> list[str]:
@@ -402,7 +420,7 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
     path = Path(path)
     if not path.exists():
         raise ParticleDataError(f"{path}: no such LAMMPS dump file")
-    offsets, steps, times, boxes = [], [], [], []
+    offsets, ends, steps, times, boxes = [], [], [], [], []
     columns: tuple[str, ...] | None = None
     n_atoms = None
     with open(path, "rb") as fh:
@@ -441,10 +459,10 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
                 raise ParticleDataError(f"{path}: frame {len(offsets)} has {n} atoms, frame 0 has {n_atoms}; "
                                         "a changing particle count is not supported")
             offset = fh.tell()
-            for _ in range(n):
-                if not fh.readline():
-                    raise ParticleDataError(f"{path}: frame {len(offsets)} is truncated")
+            if not _skip_lines(fh, n):
+                raise ParticleDataError(f"{path}: frame {len(offsets)} is truncated")
             offsets.append(offset)
+            ends.append(fh.tell())
             times.append(time_value)
             boxes.append(box)
             line = fh.readline()
@@ -461,11 +479,12 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
     times_a = np.asarray(times, dtype=np.float64)
     if np.any(np.isnan(times_a)):
         times_a = steps_a * float(timestep) if timestep is not None else np.full(steps_a.size, np.nan)
-    idx = _DumpIndex(np.asarray(offsets, dtype=np.int64), n_atoms, columns, np.asarray(boxes, dtype=np.float64))
+    idx = _DumpIndex(np.asarray(offsets, dtype=np.int64), np.asarray(ends, dtype=np.int64), n_atoms, columns,
+                     np.asarray(boxes, dtype=np.float64))
     # First frame: per-particle constants (id order, radius, type).
     with open(path, "rb") as fh:
         fh.seek(int(idx.offsets[0]))
-        data = _parse_rows(b"".join(fh.readline() for _ in range(n_atoms)), n_atoms, len(columns), path, 0)
+        data = _parse_rows(fh.read(int(idx.ends[0] - idx.offsets[0])), n_atoms, len(columns), path, 0)
     ci = {c: k for k, c in enumerate(columns)}
     data = data[np.argsort(data[:, ci["id"]], kind="stable")]
     ids = data[:, ci["id"]].astype(np.int64)
@@ -479,11 +498,12 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
                           box=idx.box[0], dump_index=idx)
 
 
-def write_lammps_dump(path, frames: ParticleFrames, *, start=0, stop=None, stride=1) -> Path:
+def write_lammps_dump(path, frames: ParticleFrames, *, start=0, stop=None, stride=1, with_time=True) -> Path:
     """Write frames as a LAMMPS ``dump custom`` text file (id type x y z vx vy vz radius).
 
     Used to hand data to other tools and by the benchmark; written to a
-    temporary name and renamed when complete.
+    temporary name and renamed when complete. ``with_time=False`` leaves out
+    the ``ITEM: TIME`` block, which MDAnalysis 2.10's dump parser rejects.
     """
     path = Path(path)
     tmp = Path(str(path) + ".tmp")
@@ -494,8 +514,8 @@ def write_lammps_dump(path, frames: ParticleFrames, *, start=0, stop=None, strid
                 b = box if box is not None else np.stack(
                     [fr.position.min(axis=0) - frames.radius.max(), fr.position.max(axis=0) + frames.radius.max()],
                     axis=1)
-                fh.write(f"ITEM: TIMESTEP\n{fr.step}\nITEM: TIME\n{float(fr.time)!r}\n"
-                         f"ITEM: NUMBER OF ATOMS\n{frames.n_particles}\n"
+                fh.write(f"ITEM: TIMESTEP\n{fr.step}\n" + (f"ITEM: TIME\n{float(fr.time)!r}\n" if with_time else "")
+                         + f"ITEM: NUMBER OF ATOMS\n{frames.n_particles}\n"
                          "ITEM: BOX BOUNDS ff pp ff\n")
                 for k in range(3):
                     fh.write(f"{float(b[k, 0])!r} {float(b[k, 1])!r}\n")
