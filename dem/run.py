@@ -430,6 +430,8 @@ def _worker_main(argv: list[str] | None = None) -> int:
     text = Path(args.scene).read_text()
     scene = Scene.from_json(text) if args.scene.endswith(".json") else Scene.from_toml(args.scene)
     try:
+        preflight.check(scene)
+        Path(args.out).mkdir(parents=True, exist_ok=True)
         _Runner(scene, Path(args.out), not args.quiet, args.resume).run()
     except (ValueError, OSError, RuntimeError) as exc:
         print(f"granflow-worker: {str(exc).strip().splitlines()[0]}", file=sys.stderr, flush=True)

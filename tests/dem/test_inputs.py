@@ -141,5 +141,11 @@ def test_stock_lmp_runs_the_generated_input(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "ERROR" not in proc.stdout
-    assert (tmp_path / "particles.dump").stat().st_size > 0
     assert (tmp_path / "final.restart").exists()
+    # The stand-alone run's text dump reads into the same particle-frame type.
+    from dem.particles import read_lammps_dump
+    dt = inputs.build_deck(s).timestep
+    frames = read_lammps_dump(tmp_path / "particles.dump", timestep=dt, scene=s.to_dict())
+    assert frames.n_frames >= 2 and frames.has_stress
+    assert frames.n_particles == frames.ids.size and set(frames.types.tolist()) <= {1, 2}
+    assert frames.times[0] > 0.02

@@ -1,0 +1,83 @@
+"""Particle-steps per second of a generated Hertz chute: `granflow dem run` (in-process, with
+its checks and HDF5 sampling) against the same generated input run by the wheel's `lmp`,
+and the speed-up on 2 MPI ranks. Prints one JSON object.
+
+Targets (issue 3): in-process / lmp >= 0.95 (orchestration and sampling cost at most 5 %),
+2-rank speed-up >= 1.8. Both runs do the same phases with the same fixed lengths: the
+steady test is switched off by a tolerance no flow can meet, and settling by an energy
+threshold no pile reaches, so the step counts agree exactly.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from dem.inputs import render  # noqa: E402
+from dem.run import run_scene  # noqa: E402
+from dem.scene import Scene  # noqa: E402
+
+SCENE = {
+    "name": "bench-chute",
+    "particles": {"youngs_modulus": 1e6, "diameter_spread": 0.1},
+    "walls": {"youngs_modulus": 1e6},
+    "channel": {"width": 12, "length": 12, "fill_height": 12, "slope": 26.0, "base": "rough"},
+    "run": {"insert_density": 0.5, "settle_time": 0.03, "settle_energy": 1e-30, "tilt_time": 0.005,
+            "flow_time": 0.03, "sample_time": 0.02, "check_interval": 0.005, "steady_window": 0.025,
+            "steady_tolerance": 1e-9, "sample_unsteady": True, "max_overlap": 0.4},
+    "sampling": {"interval": 0.001},
+}
+
+
+def main() -> None:
+    scene = Scene.from_dict(SCENE)
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        t0 = time.perf_counter()
+        rec1 = run_scene(scene, tmp / "np1", np=1, progress=False)
+        wall_inproc = time.perf_counter() - t0
+
+        (tmp / "lmp").mkdir()
+        (tmp / "lmp" / "in.lmp").write_text(render(scene))
+        lmp = Path(sys.executable).parent / "lmp"
+        t0 = time.perf_counter()
+        subprocess.run([str(lmp), "-in", "in.lmp", "-log", "none", "-screen", "none"],
+                       cwd=tmp / "lmp", check=True)
+        wall_lmp = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        rec2 = run_scene(scene, tmp / "np2", np=2, progress=False)
+        wall_np2 = time.perf_counter() - t0
+
+    n, steps = rec1.n_particles, rec1.steps
+    inproc = n * steps / wall_inproc
+    stock = n * steps / wall_lmp
+    out = {
+        "benchmark": "dem_throughput",
+        "particles": n,
+        "steps": steps,
+        "frames_sampled": rec1.n_frames,
+        "timestep_s": rec1.timestep,
+        "inprocess_particle_steps_per_s": round(inproc),
+        "lmp_particle_steps_per_s": round(stock),
+        "inprocess_over_lmp": round(inproc / stock, 3),
+        "target_inprocess_over_lmp": 0.95,
+        "np2_particle_steps_per_s": round(n * rec2.steps / wall_np2),
+        "speedup_2_ranks": round(wall_inproc / wall_np2, 3),
+        "target_speedup_2_ranks": 1.8,
+        "wall_s": {"inprocess": round(wall_inproc, 2), "lmp": round(wall_lmp, 2),
+                   "inprocess_np2": round(wall_np2, 2)},
+        "cpu_count": os.cpu_count(),
+        "load_average_1min": round(os.getloadavg()[0], 2),
+    }
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()
