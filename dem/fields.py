@@ -63,8 +63,8 @@ class BinSpec:
         sampled frames plus two diameters).
     exclude_y : (y0, y1) interval along the flow left out of the sampling
         window (a weir region); the window is the rest of the periodic length.
-        Default: when the scene has a weir, ``weir_exclusion`` either side of
-        ``channel.weir_position`` (in diameters, 0 if absent).
+        Default: when the scene has a weir, its block (``Scene.weir_span``)
+        widened by ``weir_exclusion`` diameters on either side.
     start_time, stop_time : sampled time interval (default: all frames).
     stride : use every stride-th frame.
     n_blocks : blocks for the standard errors (>= 2).
@@ -267,16 +267,34 @@ class FieldMap:
 # --------------------------------------------------------------------------- coarse graining
 
 
+def _weir_span(scene: Mapping, geo: Geometry) -> tuple[float, float] | None:
+    """(y0, y1) of the weir block in m, as the run placed it (dem.scene.Scene.weir_span)."""
+    chan = (scene or {}).get("channel", {})
+    if not float(chan.get("weir_height", 0) or 0) > 0:
+        return None
+    try:
+        from dem.scene import Scene  # the one definition of where the weir sits
+
+        span = Scene.from_dict(dict(scene)).weir_span
+        if span is not None:
+            return float(span[0]), float(span[1])
+    except (ValueError, TypeError, KeyError, ImportError):
+        pass
+    # Partial scene (e.g. given with a LAMMPS dump): same rule, one diameter short of the boundary.
+    y1 = geo.length - geo.diameter
+    return y1 - float(chan.get("weir_thickness", 2.0)) * geo.diameter, y1
+
+
 def _sampling_window(spec: BinSpec, geo: Geometry, scene: Mapping) -> tuple[float, float, str]:
     L = geo.length
-    chan = (scene or {}).get("channel", {})
     exclude = spec.exclude_y
     note = "whole periodic length"
-    if exclude is None and float(chan.get("weir_height", 0) or 0) > 0 and spec.weir_exclusion > 0:
-        yw = float(chan.get("weir_position", 0.0)) * geo.diameter
+    span = _weir_span(scene, geo) if exclude is None and spec.weir_exclusion > 0 else None
+    if span is not None:
         half = spec.weir_exclusion * geo.diameter
-        exclude = (yw - half, yw + half)
-        note = f"weir at y = {yw:g} m excluded by {spec.weir_exclusion:g} d either side"
+        exclude = (span[0] - half, span[1] + half)
+        note = (f"weir block y in ({span[0]:g}, {span[1]:g}) m excluded with {spec.weir_exclusion:g} d "
+                "either side")
     if exclude is None:
         return 0.0, L, note
     y0, y1 = exclude
@@ -284,7 +302,7 @@ def _sampling_window(spec: BinSpec, geo: Geometry, scene: Mapping) -> tuple[floa
         raise FieldSpecError(f"exclude_y = ({y0:g}, {y1:g}) m lies outside the box (periodic length {L:g} m)")
     if y1 - y0 >= L - geo.diameter:
         raise FieldSpecError(f"exclude_y = ({y0:g}, {y1:g}) m leaves less than one diameter of the "
-                             f"periodic length {L:g} m to sample")
+                             f"periodic length {L:g} m to sample (shorten the weir exclusion)")
     if note.startswith("whole"):
         note = f"y in ({y0:g}, {y1:g}) m excluded"
     return y1 % L, (L - (y1 - y0)), note  # window start (mod L) and its length
@@ -444,6 +462,10 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
         stderr[name] = _readonly(se)
         blocks[name] = _readonly(bl)
     particle_volume = float(np.sum(4.0 / 3.0 * math.pi * radius[select == 1] ** 3))
+    lost = outside / idx.size / (particle_volume * y_len / geo.length)
+    if lost > 0.05:
+        raise FieldSpecError(f"{100 * lost:.1f} % of the particle volume lies outside the bins (x in [0, {geo.width:g}] m, "
+                             f"z in [0, {z_edges[-1]:g}] m): the channel geometry or z_top does not match the data")
     meta = dict(
         source=str(frames.path), source_kind=frames.source, lammps_version=frames.lammps_version,
         frame_indices=[int(idx[0]), int(idx[-1]), int(spec.stride)], n_blocks=nb,

@@ -177,3 +177,18 @@ def test_bad_requests_one_line(tmp_path, synth):
         BinSpec(n_blocks=1)
     with pytest.raises(FieldSpecError, match="no such fields file"):
         FieldMap.load(tmp_path / "none.h5")
+
+
+def test_weir_region_is_excluded_by_default(tmp_path, synth):
+    sys_ = synth.make(n_x=4, n_y=20, heights=[5] * 4)
+    sys_.scene["channel"].update(weir_height=2, weir_thickness=2)
+    fm = coarse_grain(ParticleFrames.open(synth.write(tmp_path / "p.h5", sys_, n_frames=3)), BinSpec(n_blocks=3))
+    # block at y in (17 d, 19 d) (one diameter short of the boundary), 5 d either side left out
+    assert fm.y_window == pytest.approx((4 * D, 12 * D))
+    assert fm.c_integral() == pytest.approx(0.4 * fm.meta["particle_volume"], rel=1e-9)
+
+
+def test_bins_that_miss_the_material_are_refused(tmp_path, synth):
+    frames = ParticleFrames.open(synth.write(tmp_path / "p.h5", synth.make(n_x=4, n_y=4, heights=[6] * 4), n_frames=2))
+    with pytest.raises(FieldSpecError, match="lies outside the bins"):
+        coarse_grain(frames, BinSpec(z_top=3 * D, n_blocks=2))
