@@ -10,7 +10,7 @@ independent of their number) and returns a frozen :class:`FieldMap`:
   the bed (m/s); ``v`` is the downstream velocity;
 - ``T``: granular temperature, (1/3) of the mass-weighted velocity variance
   about the time-averaged bin velocity (m^2/s^2; it includes the velocity
-  variation inside a bin, about (dv/dz dz)^2 / 36 per component under shear);
+  variation inside a bin under shear: about (dv/dz dz)^2 / 36 in T);
 - when asked: the kinetic stress ``P_kin_ab`` = rho c <v'_a v'_b> and the
   contact stress ``P_con_ab`` from per-atom stress (Pa, compression positive,
   ab in xx yy zz xy xz yz);

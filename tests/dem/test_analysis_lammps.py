@@ -40,6 +40,20 @@ def test_c_integral_is_particle_volume(tiny_run):
     assert "P_con_zz" in fm.fields and np.nanmax(fm.fields["P_con_zz"]) > 0  # compression positive
 
 
+def test_dem_pressure_carries_the_weight(tiny_run):
+    # Normal to the bed the flow does not accelerate, so the binned DEM pressure
+    # (kinetic + contact) must carry the weight above: p = rho g cos(theta) int c dz.
+    from dem.measures import measure
+    from dem.rheology import RheologySpec, analyse
+
+    fm = coarse_grain(ParticleFrames.open(tiny_run / "particles.h5"), BinSpec(n_blocks=4))
+    rh = analyse(fm, measure(fm), RheologySpec(centre_fraction=1.0))
+    p = rh["profiles"]
+    ratio = np.asarray(p["p_dem"]) / np.asarray(p["p_weight"])
+    assert ratio.size >= 2
+    assert np.all(np.abs(ratio - 1) < 0.25), ratio
+
+
 def test_maps_converge_as_frames_are_added(tiny_run):
     frames = ParticleFrames.open(tiny_run / "particles.h5")
     n = frames.n_frames

@@ -192,3 +192,14 @@ def test_bins_that_miss_the_material_are_refused(tmp_path, synth):
     frames = ParticleFrames.open(synth.write(tmp_path / "p.h5", synth.make(n_x=4, n_y=4, heights=[6] * 4), n_frames=2))
     with pytest.raises(FieldSpecError, match="lies outside the bins"):
         coarse_grain(frames, BinSpec(z_top=3 * D, n_blocks=2))
+
+
+def test_periodic_width_wraps_bins(tmp_path, synth):
+    sys_ = synth.make(n_x=5, n_y=4, heights=[3] * 5)
+    sys_.scene["walls"]["side_walls"] = False
+    sys_.position[:, 0] = (sys_.position[:, 0] + 0.37 * D) % (5 * D)  # spheres straddle x = 0 and x = W
+    fm = coarse_grain(ParticleFrames.open(synth.write(tmp_path / "p.h5", sys_, n_frames=2)),
+                      BinSpec(z_top=5 * D, n_blocks=2))
+    np.testing.assert_allclose(fm.fields["c"][:, :3], math.pi / 6, rtol=1e-8)
+    assert fm.c_integral() == pytest.approx(fm.meta["particle_volume"], rel=1e-10)
+    assert "c2d_wall" not in fm.fields  # no side wall, no camera

@@ -136,3 +136,18 @@ def test_lammps_dump_errors(tmp_path):
         read_lammps_dump(trunc)
     with pytest.raises(ParticleDataError, match="no such"):
         read_lammps_dump(tmp_path / "none.dump")
+
+
+def test_lammps_dump_scaled_coordinates_and_stress_columns(tmp_path):
+    text = ("ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff pp ff\n0 2\n0 4\n0 1\n"
+            "ITEM: ATOMS id type xs ys zs vx vy vz diameter c_s[1] c_s[2] c_s[3] c_s[4] c_s[5] c_s[6]\n"
+            "2 1 0.5 0.5 0.5 1 2 3 0.2 1 2 3 4 5 6\n1 2 0.25 0.25 0.25 0 0 0 0.2 -1 -2 -3 -4 -5 -6\n")
+    path = tmp_path / "s.dump"
+    path.write_text(text)
+    d = read_lammps_dump(path, timestep=1e-3)
+    assert d.has_stress and list(d.ids) == [1, 2] and list(d.types) == [2, 1]
+    np.testing.assert_allclose(d.radius, 0.1)
+    assert d.times[0] == pytest.approx(5e-3)
+    (f,) = list(d.iter_frames())
+    np.testing.assert_allclose(f.position, [[0.5, 1.0, 0.25], [1.0, 2.0, 0.5]])
+    np.testing.assert_allclose(f.stress[1], [1, 2, 3, 4, 5, 6])
