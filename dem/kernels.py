@@ -68,13 +68,12 @@ def _corner_inside(a, b, R):
         return 0.0
     R2 = R * R
     k2 = R2 - b * b
-    k = math.sqrt(k2)
-    q2 = k2 - a * a
+    q2 = R2 - a * a - b * b
     q = math.sqrt(q2) if q2 > 0.0 else 0.0
-    s = a / k if k > 0.0 else 1.0
-    asin_ak = math.asin(min(s, 1.0))
-    c = math.sqrt(R2 - a * a)
-    asin_bc = math.asin(min(b / c, 1.0)) if c > 0.0 else 0.5 * _PI
+    # asin(a / sqrt(R^2 - b^2)) and asin(b / sqrt(R^2 - a^2)) written as atan2 with the
+    # same q: exact (pi/2) on the circle, where asin would lose half the digits.
+    asin_ak = math.atan2(a, q)
+    asin_bc = math.atan2(b, q)
     first = 0.5 * b * (a * q + k2 * asin_ak)
     boundary = (R2 * a - a * a * a / 3.0) * asin_bc
     rest = b * (k2 / 6.0 * asin_ak - a * q / 6.0 - 2.0 * R2 / 3.0 * asin_ak) \

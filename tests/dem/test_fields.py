@@ -34,7 +34,7 @@ def test_rect_volume_against_quadrature():
         kinks = [p for z in (z1, z2) if abs(z) < 1 for p in (-math.sqrt(1 - z * z), math.sqrt(1 - z * z))]
         ref, _ = integrate.quad(f, x1, x2, points=[p for p in kinks + [-1, 1] if x1 < p < x2] or None,
                                 limit=200, epsabs=1e-13)
-        assert kernels.rect_volume(x1, x2, z1, z2, R) == pytest.approx(ref, abs=1e-7)
+        assert kernels.rect_volume(x1, x2, z1, z2, R) == pytest.approx(ref, abs=1e-10)
     assert kernels.rect_volume(-2, 2, -2, 2, R) == pytest.approx(4 / 3 * math.pi, rel=1e-14)
     assert kernels.rect_volume(-2, 2, 0.0, 0.3, R) == pytest.approx(math.pi * (0.3 - 0.3 ** 3 / 3), rel=1e-13)
 

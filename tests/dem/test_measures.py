@@ -30,14 +30,14 @@ def test_shape_factors_against_analytic(tmp_path, synth):
     ck = np.round(keep * ny) / ny * math.pi / 6
     vk = 0.4 * (np.arange(n) + 0.5) / n
     C, U = ck.mean(), vk.mean()
-    assert co["h_mean"] == pytest.approx(n * D, rel=1e-8)
-    assert co["C"] == pytest.approx(C, rel=1e-8)
-    assert co["U"] == pytest.approx(U, rel=1e-8)
-    assert co["alpha_cu"] == pytest.approx(np.mean(ck * vk) / (C * U), rel=1e-8)
-    assert co["beta_cu"] == pytest.approx(np.mean(ck * vk ** 2) / (C * U ** 2), rel=1e-8)
-    assert co["alpha_cu_centre"] == pytest.approx(co["alpha_cu"], rel=1e-8)
-    assert co["Fr"] == pytest.approx(U / math.sqrt(9.81 * n * D), rel=1e-8)
-    assert co["d_over_h"] == pytest.approx(0.1, rel=1e-8)
+    assert co["h_mean"] == pytest.approx(n * D, rel=1e-11)
+    assert co["C"] == pytest.approx(C, rel=1e-11)
+    assert co["U"] == pytest.approx(U, rel=1e-11)
+    assert co["alpha_cu"] == pytest.approx(np.mean(ck * vk) / (C * U), rel=1e-11)
+    assert co["beta_cu"] == pytest.approx(np.mean(ck * vk ** 2) / (C * U ** 2), rel=1e-11)
+    assert co["alpha_cu_centre"] == pytest.approx(co["alpha_cu"], rel=1e-11)
+    assert co["Fr"] == pytest.approx(U / math.sqrt(9.81 * n * D), rel=1e-11)
+    assert co["d_over_h"] == pytest.approx(0.1, rel=1e-11)
     # uniform width: no wall effect at all
     assert co["r_h"] == pytest.approx(1.0) and co["r_U"] == pytest.approx(1.0) and co["r_C"] == pytest.approx(1.0)
 
@@ -47,9 +47,9 @@ def test_linear_profile_matches_continuum_value(tmp_path, synth):
     n = 12
     fm = _fields(tmp_path, synth, n_x=4, n_y=4, heights=[n] * 4, velocity=lambda x, z: (0.0, z / (n * D), 0.0))
     co = measure(fm)
-    assert co["alpha_cu"] == pytest.approx(1.0, rel=1e-8)
+    assert co["alpha_cu"] == pytest.approx(1.0, rel=1e-11)
     assert co["beta_cu"] == pytest.approx(4 / 3, rel=3e-3)  # discrete layers: 4/3 - 1/(3 n^2)
-    assert co["beta_cu"] == pytest.approx(4 / 3 - 1 / (3 * n * n), rel=1e-8)
+    assert co["beta_cu"] == pytest.approx(4 / 3 - 1 / (3 * n * n), rel=1e-11)
 
 
 def test_wall_slowed_flow_ratios_and_lengths(tmp_path, synth):
@@ -65,15 +65,15 @@ def test_wall_slowed_flow_ratios_and_lengths(tmp_path, synth):
     fm = _fields(tmp_path, synth, n_x=nx, n_y=4, heights=heights, velocity=vprof)
     co = measure(fm, MeasureSpec(plateau_tolerance=0.05))
     h = heights * D
-    assert co["h_wall"] == pytest.approx(h[0], rel=1e-8)
-    assert co["r_h"] == pytest.approx(h.mean() / h[0], rel=1e-8)
+    assert co["h_wall"] == pytest.approx(h[0], rel=1e-11)
+    assert co["r_h"] == pytest.approx(h.mean() / h[0], rel=1e-11)
     # layer velocities at centres (k + 1/2) d
     Iv = np.array([np.sum(0.3 * V[i] * (0.2 + (np.arange(heights[i]) + 0.5) / heights[i])) * D for i in range(nx)])
     U = Iv.sum() / h.sum()
     U_wall = Iv[0] / h[0]
-    assert co["U"] == pytest.approx(U, rel=1e-8)
-    assert co["r_U"] == pytest.approx(U / U_wall, rel=1e-8)
-    assert co["r_C"] == pytest.approx(1.0, rel=1e-8)  # c is pi/6 everywhere in the lattice
+    assert co["U"] == pytest.approx(U, rel=1e-11)
+    assert co["r_U"] == pytest.approx(U / U_wall, rel=1e-11)
+    assert co["r_C"] == pytest.approx(1.0, rel=1e-11)  # c is pi/6 everywhere in the lattice
     # v deviates from the centre by (V_c - V_j)/V_c: 6.1 % at column 4, 3.7 % at column 5 -> L_v = 5.5 d.
     assert co.values["L_v"]["verdict"] == "plateau"
     assert co["L_v"] == pytest.approx(5.5 * D)
