@@ -162,6 +162,10 @@ class _Runner:
         s, rc = self.scene, self.scene.run
         restart_dir = self.out / "restart"
         state = self._load_state(restart_dir) if self.resume else None
+        if self.rank == 0:
+            # Products of an earlier run in this folder must not sit beside this run's.
+            for stale in ("run.json", "particles.h5"):
+                (self.out / stale).unlink(missing_ok=True)
         if state is None:
             self.cmd(self.deck.setup())
             todo = list(inputs.PHASES)

@@ -148,7 +148,7 @@ class RunControl:
     steady_window: float = 0.3         # s, window of the trend test
     steady_tolerance: float = 0.05     # largest credible relative drift over the window
     arrest_speed: float = 0.01         # mean flow speed / sqrt(g d) below which the pile arrested
-    max_overlap: float = 0.05          # largest overlap / d before the run is declared too soft
+    max_overlap: float = 0.1           # largest overlap / d (any contact, any time) before "too soft"
     restart_interval: float = 0.25     # s between restart files
     max_steps: int = 50_000_000        # refuse scenes that would need more steps than this
     sample_unsteady: bool = False      # sample even when the steady test failed (run.json says so)

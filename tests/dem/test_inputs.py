@@ -63,6 +63,7 @@ def test_weir_only_with_weir():
     assert "weir" not in plain and "wall/gran/region" not in plain and "delete_atoms" not in plain
     text = render(scene(channel={"weir_height": 4.0}))
     assert "fix             weir free wall/gran/region granular" in text
+    assert re.search(r"^region\s+weir block .* side out units box$", text, re.M)
     # Grains near the block are deleted before the region wall is defined.
     assert text.index("delete_atoms") < text.index("wall/gran/region")
 

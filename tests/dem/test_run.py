@@ -98,3 +98,24 @@ def test_two_ranks_through_mpiexec(tmp_path):
     record = run_scene(scene, tmp_path, np=2, progress=False)
     assert record.ranks == 2 and record.n_frames >= 2
     assert ParticleFrames.open(tmp_path / "particles.h5").n_particles == record.n_particles
+
+
+@pytest.mark.parametrize("side_walls", [True, False])
+def test_weir_blocks_grains_and_bed_stays_frozen(tmp_path, side_walls):
+    scene = Scene.from_dict({
+        "particles": {"youngs_modulus": 1e6}, "walls": {"youngs_modulus": 1e6, "side_walls": side_walls},
+        "channel": {"width": 4, "length": 6, "fill_height": 3, "base": "bed", "bed_thickness": 1.5,
+                    "weir_height": 1.5, "slope": 35.0},
+        "run": {"settle_time": 0.04, "tilt_time": 0.005, "flow_time": 0.03, "sample_time": 0.005,
+                "check_interval": 0.0025, "steady_window": 0.0125, "sample_unsteady": True},
+        "sampling": {"interval": 0.0025}})
+    record = run_scene(scene, tmp_path, progress=False)
+    assert record.verdict in ("not_steady", "accelerating", "steady", "arrested"), record.reason
+    frames = ParticleFrames.open(tmp_path / "particles.h5")
+    frame = list(frames.iter_frames())[-1]
+    free, bed = frames.types == 1, frames.types == 2
+    assert bed.sum() > 10 and np.all(frame.velocity[bed] == 0.0)
+    (y0, y1), h = scene.weir_span, scene.channel.weir_height * scene.d
+    x = frame.position[free]
+    inside = (x[:, 1] > y0) & (x[:, 1] < y1) & (x[:, 2] < h)
+    assert not inside.any(), "grain centres inside the weir block"
