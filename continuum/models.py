@@ -53,7 +53,7 @@ def _sw_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:
     h = q[..., 0].astype(np.float64)
     h_dry = p[1]
     hu = q[..., 1].astype(np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         u = np.where(h >= h_dry, hu / np.where(h > 0, h, 1.0), 2 * h * hu / (h * h + h_dry * h_dry))
     u = np.where(h > 0, u, 0.0)
     b = q[..., 2].astype(np.float64)
