@@ -277,8 +277,9 @@ class _Runner:
                 self._write_restart(self.out / "restart", "flow", math.radians(s.channel.slope))
                 last_restart = self.step
         if monitor.state() == ACCELERATING:
-            return "accelerating", (f"the mean velocity still grows after {rc.flow_time:g} s: no steady "
-                                    "state at this slope"), None, trends
+            return "accelerating", (f"the mean velocity still grows after {rc.flow_time:g} s of flow: "
+                                    "the slope is too steep for a steady state, or flow_time is too "
+                                    "short to reach it"), None, trends
         return "not_steady", f"the steady test did not hold within flow_time = {rc.flow_time:g} s", None, trends
 
     def _sample(self, steps: int) -> int:

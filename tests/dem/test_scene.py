@@ -92,3 +92,14 @@ def test_particle_count_matches_fill_height():
 @pytest.mark.parametrize("path", sorted((ROOT / "scenes").glob("*.toml")), ids=lambda p: p.name)
 def test_shipped_scenes_are_valid(path):
     preflight.check(Scene.from_toml(path))
+
+
+def test_cli_reports_bad_scene_in_one_line(tmp_path, capsys):
+    from workflows.cli import main
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[channel]\nwidth = 2\n')
+    assert main(["dem", "input", str(bad)]) == 2
+    assert main(["dem", "run", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["granflow: error: channel.width = 2.0 is not allowed: expected >= 3 diameters"] * 2
+    assert not (tmp_path / "out").exists()
