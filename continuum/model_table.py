@@ -5,6 +5,15 @@ argument (the function's type carries its address), so the generic scheme
 dispatches on a small integer model id instead. Registering a model means one
 branch per function here and an entry in ``continuum.models``; the Riemann
 solvers and the time stepping never change.
+
+Kernel interface (all on 3-tuples of float64 ``q``, parameter vector ``p``):
+flux(q, p) -> F; ncp(q, dq, p) -> B(q) dq; eigenvalues(q, p) -> 3-tuple;
+max_abs_speed(q, p); signal_speeds(ql, qr, p) -> (s_left, s_right);
+abs_matrix_times(q, dq, p) -> |A(q)| dq; intermediate_field(q, p) ->
+(present, lambda, r, l) for at most one linearly degenerate field (HLLEM);
+dissipation_jump(ql, qr, p); to_reconstruction(q, p) / from_reconstruction(w, p);
+admissible(q, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
+jacobian(q, p, a) fills a 3x3 array (off the hot path).
 """
 from __future__ import annotations
 
@@ -13,19 +22,22 @@ import numba as nb
 from continuum import shallow_water as sw
 
 SHALLOW_WATER = 0
-MAX_VARS = 3  # largest state size among the registered models (scratch buffers)
+N_VARS = 3  # every registered model has three conserved components
+_ZERO = (0.0, 0.0, 0.0)
 
 
 @nb.njit(cache=True)
-def flux(model, q, p, f):
+def flux(model, q, p):
     if model == SHALLOW_WATER:
-        sw.flux(q, p, f)
+        return sw.flux(q, p)
+    return _ZERO
 
 
 @nb.njit(cache=True)
-def ncp(model, q, dq, p, out):
+def ncp(model, q, dq, p):
     if model == SHALLOW_WATER:
-        sw.ncp(q, dq, p, out)
+        return sw.ncp(q, dq, p)
+    return _ZERO
 
 
 @nb.njit(cache=True)
@@ -35,9 +47,17 @@ def jacobian(model, q, p, a):
 
 
 @nb.njit(cache=True)
-def eigenvalues(model, q, p, lam):
+def eigenvalues(model, q, p):
     if model == SHALLOW_WATER:
-        sw.eigenvalues(q, p, lam)
+        return sw.eigenvalues(q, p)
+    return _ZERO
+
+
+@nb.njit(cache=True)
+def max_abs_speed(model, q, p):
+    if model == SHALLOW_WATER:
+        return sw.max_abs_speed(q, p)
+    return 0.0
 
 
 @nb.njit(cache=True)
@@ -48,34 +68,38 @@ def signal_speeds(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
-def abs_matrix_times(model, q, dq, p, out):
+def abs_matrix_times(model, q, dq, p):
     if model == SHALLOW_WATER:
-        sw.abs_matrix_times(q, dq, p, out)
+        return sw.abs_matrix_times(q, dq, p)
+    return _ZERO
 
 
 @nb.njit(cache=True)
-def intermediate_fields(model, q, p, lam, r, l):
+def intermediate_field(model, q, p):
     if model == SHALLOW_WATER:
-        return sw.intermediate_fields(q, p, lam, r, l)
-    return 0
+        return sw.intermediate_field(q, p)
+    return False, 0.0, _ZERO, _ZERO
 
 
 @nb.njit(cache=True)
-def dissipation_jump(model, ql, qr, p, out):
+def dissipation_jump(model, ql, qr, p):
     if model == SHALLOW_WATER:
-        sw.dissipation_jump(ql, qr, p, out)
+        return sw.dissipation_jump(ql, qr, p)
+    return _ZERO
 
 
 @nb.njit(cache=True)
-def to_reconstruction(model, q, p, w):
+def to_reconstruction(model, q, p):
     if model == SHALLOW_WATER:
-        sw.to_reconstruction(q, p, w)
+        return sw.to_reconstruction(q, p)
+    return q
 
 
 @nb.njit(cache=True)
-def from_reconstruction(model, w, p, q):
+def from_reconstruction(model, w, p):
     if model == SHALLOW_WATER:
-        sw.from_reconstruction(w, p, q)
+        return sw.from_reconstruction(w, p)
+    return w
 
 
 @nb.njit(cache=True)
@@ -87,7 +111,7 @@ def admissible(model, q, p):
 
 @nb.njit(cache=True)
 def source_step(model, q, p, dt):
-    """Pointwise source update over dt; returns the mixture volume removed (deposition)."""
+    """Pointwise source update over dt: (new state, mixture volume removed by deposition)."""
     if model == SHALLOW_WATER:
         return sw.source_step(q, p, dt)
-    return 0.0
+    return q, 0.0

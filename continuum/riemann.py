@@ -1,14 +1,17 @@
 """Path-conservative Riemann solvers in fluctuation form.
 
-Every solver has one signature: given the two states of an interface it fills
-the fluctuations D- (to the left cell) and D+ (to the right cell) with
-D- + D+ = F(qr) - F(ql) + int_0^1 B(psi(s)) dpsi/ds ds along the straight
-segment psi(s) = ql + s (qr - ql), integrated with 3-point Gauss-Legendre,
-and returns the largest signal speed it used (for the CFL check).
+Every solver has one signature, ``solver(model, ql, qr, p) -> (D-, D+, s)``:
+given the two states of an interface it returns the fluctuations D- (to the
+left cell) and D+ (to the right cell) with
+
+    D- + D+ = F(qr) - F(ql) + int_0^1 B(psi(s)) dpsi/ds ds
+
+along the straight segment psi(s) = ql + s (qr - ql), integrated with 3-point
+Gauss-Legendre, and the largest signal speed it used (for the CFL check).
 
 Solvers: path-conservative Rusanov, the Dumbser-Toro DOT Osher solver, and the
 HLLEM solver of Dumbser and Balsara (2016), which restores the resolution of
-the intermediate (here: stationary) fields that plain HLL smears.
+the intermediate (here: stationary) field that plain HLL smears.
 """
 from __future__ import annotations
 
@@ -27,10 +30,6 @@ HLLEM = 2
 _GL_S = (0.5 - math.sqrt(15.0) / 10.0, 0.5, 0.5 + math.sqrt(15.0) / 10.0)
 _GL_W = (5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0)
 
-# Rows of the per-thread scratch array (shape (N_SCRATCH, MAX_VARS)).
-_PSI, _DQ, _TMP, _ADQ, _FL, _FR, _AUX, _LAM = range(8)
-N_SCRATCH = 8 + 2 * mt.MAX_VARS  # + right and left intermediate eigenvectors
-
 
 @dataclass(frozen=True)
 class RiemannSolver:
@@ -42,130 +41,103 @@ class RiemannSolver:
 SOLVERS = {
     "rusanov": RiemannSolver("rusanov", RUSANOV, "path-conservative Rusanov (local Lax-Friedrichs)"),
     "osher": RiemannSolver("osher", OSHER, "Dumbser-Toro DOT Osher, |A| by 3-point Gauss-Legendre"),
-    "hllem": RiemannSolver("hllem", HLLEM, "Dumbser-Balsara HLLEM with the intermediate fields resolved"),
+    "hllem": RiemannSolver("hllem", HLLEM, "Dumbser-Balsara HLLEM with the intermediate field resolved"),
 }
 
 
 @nb.njit(cache=True)
-def path_jump(model, ql, qr, p, adq, work):
-    """adq = F(qr) - F(ql) + Gauss-Legendre integral of B(psi) dq (the 'A dq' of the segment)."""
-    nv = ql.size
-    psi = work[_PSI, :nv]
-    dq = work[_DQ, :nv]
-    tmp = work[_TMP, :nv]
-    fl = work[_FL, :nv]
-    fr = work[_FR, :nv]
-    for k in range(nv):
-        dq[k] = qr[k] - ql[k]
-    mt.flux(model, ql, p, fl)
-    mt.flux(model, qr, p, fr)
-    for k in range(nv):
-        adq[k] = fr[k] - fl[k]
+def _along(ql, dq, s):
+    return (ql[0] + s * dq[0], ql[1] + s * dq[1], ql[2] + s * dq[2])
+
+
+@nb.njit(cache=True)
+def path_jump(model, ql, qr, p):
+    """F(qr) - F(ql) + Gauss-Legendre integral of B(psi) dq: the 'A dq' of the segment."""
+    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
+    fl = mt.flux(model, ql, p)
+    fr = mt.flux(model, qr, p)
+    a0 = fr[0] - fl[0]
+    a1 = fr[1] - fl[1]
+    a2 = fr[2] - fl[2]
     for j in range(3):
-        s = _GL_S[j]
+        b = mt.ncp(model, _along(ql, dq, _GL_S[j]), dq, p)
         w = _GL_W[j]
-        for k in range(nv):
-            psi[k] = ql[k] + s * dq[k]
-        mt.ncp(model, psi, dq, p, tmp)
-        for k in range(nv):
-            adq[k] += w * tmp[k]
+        a0 += w * b[0]
+        a1 += w * b[1]
+        a2 += w * b[2]
+    return (a0, a1, a2)
 
 
 @nb.njit(cache=True)
-def _rusanov(model, ql, qr, p, dm, dp, work):
-    nv = ql.size
-    adq = work[_ADQ, :nv]
-    jump = work[_AUX, :nv]
-    path_jump(model, ql, qr, p, adq, work)
+def _rusanov(model, ql, qr, p):
+    a = path_jump(model, ql, qr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
-    smax = max(abs(sl), abs(sr))
-    mt.dissipation_jump(model, ql, qr, p, jump)
-    for k in range(nv):
-        dm[k] = 0.5 * (adq[k] - smax * jump[k])
-        dp[k] = 0.5 * (adq[k] + smax * jump[k])
-    return smax
+    s = max(abs(sl), abs(sr))
+    j = mt.dissipation_jump(model, ql, qr, p)
+    dm = (0.5 * (a[0] - s * j[0]), 0.5 * (a[1] - s * j[1]), 0.5 * (a[2] - s * j[2]))
+    dp = (0.5 * (a[0] + s * j[0]), 0.5 * (a[1] + s * j[1]), 0.5 * (a[2] + s * j[2]))
+    return dm, dp, s
 
 
 @nb.njit(cache=True)
-def _osher(model, ql, qr, p, dm, dp, work):
-    nv = ql.size
-    adq = work[_ADQ, :nv]
-    absdq = work[_AUX, :nv]
-    psi = work[_PSI, :nv]
-    dq = work[_DQ, :nv]
-    tmp = work[_TMP, :nv]
-    path_jump(model, ql, qr, p, adq, work)
-    # dq is left in work[_DQ] by path_jump
-    for k in range(nv):
-        absdq[k] = 0.0
+def _osher(model, ql, qr, p):
+    a = path_jump(model, ql, qr, p)
+    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
+    m0 = m1 = m2 = 0.0
     for j in range(3):
-        s = _GL_S[j]
+        t = mt.abs_matrix_times(model, _along(ql, dq, _GL_S[j]), dq, p)
         w = _GL_W[j]
-        for k in range(nv):
-            psi[k] = ql[k] + s * dq[k]
-        mt.abs_matrix_times(model, psi, dq, p, tmp)
-        for k in range(nv):
-            absdq[k] += w * tmp[k]
-    for k in range(nv):
-        dm[k] = 0.5 * (adq[k] - absdq[k])
-        dp[k] = 0.5 * (adq[k] + absdq[k])
+        m0 += w * t[0]
+        m1 += w * t[1]
+        m2 += w * t[2]
+    dm = (0.5 * (a[0] - m0), 0.5 * (a[1] - m1), 0.5 * (a[2] - m2))
+    dp = (0.5 * (a[0] + m0), 0.5 * (a[1] + m1), 0.5 * (a[2] + m2))
     sl, sr = mt.signal_speeds(model, ql, qr, p)
-    return max(abs(sl), abs(sr))
+    return dm, dp, max(abs(sl), abs(sr))
 
 
 @nb.njit(cache=True)
-def _hllem(model, ql, qr, p, dm, dp, work):
-    nv = ql.size
-    adq = work[_ADQ, :nv]
-    proj = work[_AUX, :nv]
-    qm = work[_PSI, :nv]
-    dq = work[_DQ, :nv]
-    lam = work[_LAM, :nv]
-    r = work[8:8 + nv, :nv]
-    l = work[8 + mt.MAX_VARS:8 + mt.MAX_VARS + nv, :nv]
-    path_jump(model, ql, qr, p, adq, work)
+def _hllem(model, ql, qr, p):
+    a = path_jump(model, ql, qr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
     smax = max(abs(sl), abs(sr))
     sl = min(sl, 0.0)
     sr = max(sr, 0.0)
     width = sr - sl
-    if width <= 1e-300:
-        # No wave leaves the interface (both sides at rest and dry).
-        for k in range(nv):
-            dm[k] = 0.5 * adq[k]
-            dp[k] = 0.5 * adq[k]
-        return smax
-    for k in range(nv):
-        qm[k] = 0.5 * (ql[k] + qr[k])
-        proj[k] = 0.0
-    n_fields = mt.intermediate_fields(model, qm, p, lam, r, l)
-    for f in range(n_fields):
-        lm = min(lam[f], 0.0)
-        lp = max(lam[f], 0.0)
+    if width <= 1e-300:  # no wave leaves the interface (both sides dry and at rest)
+        half = (0.5 * a[0], 0.5 * a[1], 0.5 * a[2])
+        return half, half, smax
+    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
+    qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
+    present, lam, r, l = mt.intermediate_field(model, qm, p)
+    e0 = dq[0]
+    e1 = dq[1]
+    e2 = dq[2]
+    if present:
+        # remove the intermediate wave from the HLL dissipation, weighted by
+        # delta = 1 - lambda^- / s_L - lambda^+ / s_R
         delta = 1.0
         if sl < 0.0:
-            delta -= lm / sl
+            delta -= min(lam, 0.0) / sl
         if sr > 0.0:
-            delta -= lp / sr
-        amp = 0.0
-        for k in range(nv):
-            amp += l[f, k] * dq[k]
-        amp *= delta
-        for k in range(nv):
-            proj[k] += amp * r[k, f]
-    a = sl * sr / width
-    for k in range(nv):
-        diss = a * (dq[k] - proj[k])
-        dm[k] = -sl / width * adq[k] + diss
-        dp[k] = sr / width * adq[k] - diss
-    return smax
+            delta -= max(lam, 0.0) / sr
+        amp = delta * (l[0] * dq[0] + l[1] * dq[1] + l[2] * dq[2])
+        e0 -= amp * r[0]
+        e1 -= amp * r[1]
+        e2 -= amp * r[2]
+    c = sl * sr / width
+    wl = -sl / width
+    wr = sr / width
+    dm = (wl * a[0] + c * e0, wl * a[1] + c * e1, wl * a[2] + c * e2)
+    dp = (wr * a[0] - c * e0, wr * a[1] - c * e1, wr * a[2] - c * e2)
+    return dm, dp, smax
 
 
 @nb.njit(cache=True)
-def fluctuations(solver, model, ql, qr, p, dm, dp, work):
-    """Fill D- (dm) and D+ (dp) for the interface (ql, qr); return the signal speed used."""
+def fluctuations(solver, model, ql, qr, p):
+    """(D-, D+, signal speed) for the interface (ql, qr) with the solver of that id."""
     if solver == RUSANOV:
-        return _rusanov(model, ql, qr, p, dm, dp, work)
+        return _rusanov(model, ql, qr, p)
     if solver == OSHER:
-        return _osher(model, ql, qr, p, dm, dp, work)
-    return _hllem(model, ql, qr, p, dm, dp, work)
+        return _osher(model, ql, qr, p)
+    return _hllem(model, ql, qr, p)

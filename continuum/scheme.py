@@ -10,19 +10,19 @@ path-conservative jump, and the internal term is the same jump between the
 evolved boundary values. A cell whose reconstruction or predictor leaves the
 admissible set (negative depth) falls back to first order.
 
-Arrays hold ``ng`` ghost cells on each side; the ghosts are filled by
-``fill_ghosts`` before each step.
+State arrays are (cells + 2 ng, 3) with ``ng`` ghost cells on each side,
+filled by ``fill_ghosts`` before each step. Values are loaded into float64
+tuples, so float32 storage only rounds what is stored.
 """
 from __future__ import annotations
 
 import math
 
 import numba as nb
-import numpy as np
 
 from continuum import model_table as mt
 from continuum.reconstruction import limited_slope
-from continuum.riemann import N_SCRATCH, fluctuations, path_jump
+from continuum.riemann import fluctuations, path_jump
 
 N_GHOST = 2
 
@@ -32,8 +32,16 @@ PERIODIC = 2
 INFLOW = 3
 
 
-def scratch(n_vars: int) -> np.ndarray:
-    return np.zeros((N_SCRATCH, mt.MAX_VARS), dtype=np.float64)
+@nb.njit(cache=True)
+def _load(a, i):
+    return (float(a[i, 0]), float(a[i, 1]), float(a[i, 2]))
+
+
+@nb.njit(cache=True)
+def _store(a, i, q):
+    a[i, 0] = q[0]
+    a[i, 1] = q[1]
+    a[i, 2] = q[2]
 
 
 @nb.njit(cache=True)
@@ -46,158 +54,155 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
     n_total, nv = q.shape
     n = n_total - 2 * ng
     for g in range(ng):
-        il = ng - 1 - g          # ghost index on the left
-        ir = ng + n + g          # ghost index on the right
-        # left
+        il = ng - 1 - g
+        ir = ng + n + g
         if kind_left == PERIODIC:
             src = ng + n - 1 - g
-            for k in range(nv):
-                q[il, k] = q[src, k]
         elif kind_left == WALL:
             src = ng + g
-            for k in range(nv):
-                q[il, k] = q[src, k]
-            q[il, momentum] = -q[src, momentum]
         else:
+            src = ng
+        for k in range(nv):
+            q[il, k] = q[src, k]
+        if kind_left == WALL:
+            q[il, momentum] = -q[src, momentum]
+        elif kind_left == INFLOW:
             for k in range(nv):
-                q[il, k] = q[ng, k]
-            if kind_left == INFLOW:
-                for k in range(nv):
-                    if mask_left[k]:
-                        q[il, k] = value_left[k]
-        # right
+                if mask_left[k]:
+                    q[il, k] = value_left[k]
         if kind_right == PERIODIC:
             src = ng + g
-            for k in range(nv):
-                q[ir, k] = q[src, k]
         elif kind_right == WALL:
             src = ng + n - 1 - g
-            for k in range(nv):
-                q[ir, k] = q[src, k]
-            q[ir, momentum] = -q[src, momentum]
         else:
+            src = ng + n - 1
+        for k in range(nv):
+            q[ir, k] = q[src, k]
+        if kind_right == WALL:
+            q[ir, momentum] = -q[src, momentum]
+        elif kind_right == INFLOW:
             for k in range(nv):
-                q[ir, k] = q[ng + n - 1, k]
-            if kind_right == INFLOW:
-                for k in range(nv):
-                    if mask_right[k]:
-                        q[ir, k] = value_right[k]
+                if mask_right[k]:
+                    q[ir, k] = value_right[k]
 
 
 @nb.njit(cache=True)
-def max_speed(model, q, p, ng, lam):
+def max_speed(model, q, p, ng):
     """Largest |eigenvalue| over the interior cells (for choosing dt)."""
-    n_total, nv = q.shape
     s = 0.0
-    for i in range(ng, n_total - ng):
-        mt.eigenvalues(model, q[i], p, lam)
-        for k in range(nv):
-            a = abs(lam[k])
-            if a > s:
-                s = a
+    for i in range(ng, q.shape[0] - ng):
+        a = mt.max_abs_speed(model, _load(q, i), p)
+        if a > s:
+            s = a
     return s
 
 
 @nb.njit(cache=True)
-def _reconstruct(model, limiter, q, p, dt, dx, ng, face_l, face_r, work, wbuf):
-    """Boundary-extrapolated, half-step-evolved states of cells ng-1 .. ng+n."""
-    n_total, nv = q.shape
-    wm = wbuf[0, :nv]
-    w0 = wbuf[1, :nv]
-    wp = wbuf[2, :nv]
-    wl = wbuf[3, :nv]
-    wr = wbuf[4, :nv]
-    adq = wbuf[5, :nv]
-    half = 0.5 * dt / dx
-    for i in range(ng - 1, n_total - ng + 1):
-        mt.to_reconstruction(model, q[i - 1], p, wm)
-        mt.to_reconstruction(model, q[i], p, w0)
-        mt.to_reconstruction(model, q[i + 1], p, wp)
-        for k in range(nv):
-            slope = limited_slope(limiter, w0[k] - wm[k], wp[k] - w0[k])
-            wl[k] = w0[k] - 0.5 * slope
-            wr[k] = w0[k] + 0.5 * slope
-        ql = face_l[i]
-        qr = face_r[i]
-        mt.from_reconstruction(model, wl, p, ql)
-        mt.from_reconstruction(model, wr, p, qr)
-        if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
-            for k in range(nv):
-                ql[k] = q[i, k]
-                qr[k] = q[i, k]
-            continue
-        # Hancock predictor: both faces move by the cell's own jump over dt/2.
-        path_jump(model, ql, qr, p, adq, work)
-        for k in range(nv):
-            ql[k] -= half * adq[k]
-            qr[k] -= half * adq[k]
-        if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
-            for k in range(nv):
-                ql[k] = q[i, k]
-                qr[k] = q[i, k]
+def _faces(model, limiter, wm, w0, wp, q0, p, half):
+    """Boundary-extrapolated, half-step-evolved (left, right) face states of one cell."""
+    s0 = 0.5 * limited_slope(limiter, w0[0] - wm[0], wp[0] - w0[0])
+    s1 = 0.5 * limited_slope(limiter, w0[1] - wm[1], wp[1] - w0[1])
+    s2 = 0.5 * limited_slope(limiter, w0[2] - wm[2], wp[2] - w0[2])
+    ql = mt.from_reconstruction(model, (w0[0] - s0, w0[1] - s1, w0[2] - s2), p)
+    qr = mt.from_reconstruction(model, (w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
+    if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
+        return q0, q0
+    # Hancock predictor: both faces move by the cell's own jump over dt/2.
+    a = path_jump(model, ql, qr, p)
+    ql = (ql[0] - half * a[0], ql[1] - half * a[1], ql[2] - half * a[2])
+    qr = (qr[0] - half * a[0], qr[1] - half * a[1], qr[2] - half * a[2])
+    if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
+        return q0, q0
+    return ql, qr
 
 
 @nb.njit(cache=True)
-def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng,
-            face_l, face_r, work, wbuf, boundary_flux):
-    """One step from q (ghosts filled) into q_new (interior cells).
+def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux):
+    """One step from q (ghosts filled) into q_new (interior cells), in one pass.
 
-    Returns (largest signal speed used, mixture volume removed by the source).
+    The second-order face states are computed on the fly from a sliding window
+    of three cells, so no face arrays go through memory. Returns
+
+        (largest signal speed the Riemann solvers used,
+         largest |eigenvalue| of the new state,
+         first inadmissible or non-finite new cell (interior index) or -1,
+         mixture volume removed by the source)
+
     boundary_flux[0] and [1] receive the numerical fluxes F(ql) + D- through
     the left and right boundary faces (meaningful for the conservative
     components), so that a run can close its conservation budget.
     """
-    n_total, nv = q.shape
-    n = n_total - 2 * ng
-    dm = wbuf[6, :nv]
-    dp = wbuf[7, :nv]
-    dp_prev = wbuf[8, :nv]
-    fbuf = wbuf[9, :nv]
-    internal = wbuf[10, :nv]
-    if order == 2:
-        _reconstruct(model, limiter, q, p, dt, dx, ng, face_l, face_r, work, wbuf)
-    else:
-        for i in range(ng - 1, ng + n + 1):
-            for k in range(nv):
-                face_l[i, k] = q[i, k]
-                face_r[i, k] = q[i, k]
+    n = q.shape[0] - 2 * ng
     r = dt / dx
-    smax = 0.0
+    half = 0.5 * r
+    second = order == 2
+    if second:
+        wa = mt.to_reconstruction(model, _load(q, ng - 2), p)
+        wb = mt.to_reconstruction(model, _load(q, ng - 1), p)
+        wc = mt.to_reconstruction(model, _load(q, ng), p)
+        _, qr_prev = _faces(model, limiter, wa, wb, wc, _load(q, ng - 1), p, half)
+        wd = mt.to_reconstruction(model, _load(q, ng + 1), p)
+        ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, ng), p, half)
+        wb, wc = wc, wd  # window now centred on cell ng + 1 (wb = w_ng, wc = w_{ng+1})
+    else:
+        qr_prev = _load(q, ng - 1)
+        ql_next = _load(q, ng)
+        qr_next = ql_next
+    dm, dp_prev, smax = fluctuations(solver, model, qr_prev, ql_next, p)
+    f = mt.flux(model, qr_prev, p)
+    for k in range(3):
+        boundary_flux[0, k] = f[k] + dm[k]
     removed = 0.0
-    # interface ng-1/2 (left boundary face)
-    s = fluctuations(solver, model, face_r[ng - 1], face_l[ng], p, dm, dp_prev, work)
-    smax = max(smax, s)
-    mt.flux(model, face_r[ng - 1], p, fbuf)
-    for k in range(nv):
-        boundary_flux[0, k] = fbuf[k] + dm[k]
+    s_new = 0.0
+    bad = -1
     for i in range(ng, ng + n):
-        s = fluctuations(solver, model, face_r[i], face_l[i + 1], p, dm, dp, work)
+        q0 = _load(q, i)
+        ql_i = ql_next
+        qr_i = qr_next
+        if second:
+            wd = mt.to_reconstruction(model, _load(q, i + 2), p)
+            ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p, half)
+            wb, wc = wc, wd
+        else:
+            ql_next = _load(q, i + 1)
+            qr_next = ql_next
+        dm, dp, s = fluctuations(solver, model, qr_i, ql_next, p)
         if s > smax:
             smax = s
-        if order == 2:
-            path_jump(model, face_l[i], face_r[i], p, internal, work)
-            for k in range(nv):
-                q_new[i, k] = q[i, k] - r * (dp_prev[k] + dm[k] + internal[k])
+        if second:
+            a = path_jump(model, ql_i, qr_i, p)
+            qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
+                  q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
+                  q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
         else:
-            for k in range(nv):
-                q_new[i, k] = q[i, k] - r * (dp_prev[k] + dm[k])
-        for k in range(nv):
-            dp_prev[k] = dp[k]
-        removed += mt.source_step(model, q_new[i], p, dt)
-    mt.flux(model, face_r[ng + n - 1], p, fbuf)
-    for k in range(nv):
-        boundary_flux[1, k] = fbuf[k] + dm[k]
-    return smax, removed
+            qn = (q0[0] - r * (dp_prev[0] + dm[0]),
+                  q0[1] - r * (dp_prev[1] + dm[1]),
+                  q0[2] - r * (dp_prev[2] + dm[2]))
+        qn, lost = mt.source_step(model, qn, p, dt)
+        removed += lost
+        _store(q_new, i, qn)
+        if bad < 0:
+            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
+                    or not mt.admissible(model, qn, p):
+                bad = i - ng
+            else:
+                a_new = mt.max_abs_speed(model, qn, p)
+                if a_new > s_new:
+                    s_new = a_new
+        dp_prev = dp
+    f = mt.flux(model, qr_i, p)
+    for k in range(3):
+        boundary_flux[1, k] = f[k] + dm[k]
+    return smax, s_new, bad, removed
 
 
 @nb.njit(cache=True)
 def first_bad_cell(model, q, p, ng):
     """Index (interior numbering) of the first non-finite or inadmissible cell, or -1."""
-    n_total, nv = q.shape
-    for i in range(ng, n_total - ng):
-        for k in range(nv):
-            if not math.isfinite(q[i, k]):
-                return i - ng
-        if not mt.admissible(model, q[i], p):
+    for i in range(ng, q.shape[0] - ng):
+        qi = _load(q, i)
+        if not (math.isfinite(qi[0]) and math.isfinite(qi[1]) and math.isfinite(qi[2])):
+            return i - ng
+        if not mt.admissible(model, qi, p):
             return i - ng
     return -1

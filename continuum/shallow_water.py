@@ -5,8 +5,10 @@ variable with zero flux so that the bed slope term g h b_x becomes the
 non-conservative product B(q) q_x and the scheme can be well-balanced.
 Parameters p = (g, h_dry).
 
-All functions are numba kernels on small arrays; the Python-facing model
-description is in ``continuum.models``.
+The kernels take and return 3-tuples of floats (no arrays in the hot path:
+numba keeps tuples in registers, whereas every array view costs a reference
+count); ``jacobian`` fills a 3x3 array and is only used off the hot path.
+The Python-facing description is in ``continuum.models``.
 """
 from __future__ import annotations
 
@@ -31,32 +33,24 @@ def _velocity(h, hu, h_dry):
 
 
 @nb.njit(cache=True)
-def flux(q, p, f):
-    h = q[0]
-    hu = q[1]
-    u = _velocity(h, hu, p[P_H_DRY])
-    f[0] = hu
-    f[1] = hu * u + 0.5 * p[P_GRAVITY] * h * h
-    f[2] = 0.0
+def flux(q, p):
+    u = _velocity(q[0], q[1], p[P_H_DRY])
+    return (q[1], q[1] * u + 0.5 * p[P_GRAVITY] * q[0] * q[0], 0.0)
 
 
 @nb.njit(cache=True)
-def ncp(q, dq, p, out):
+def ncp(q, dq, p):
     """B(q) dq: the bed-slope force g h db."""
-    out[0] = 0.0
-    out[1] = p[P_GRAVITY] * q[0] * dq[2]
-    out[2] = 0.0
+    return (0.0, p[P_GRAVITY] * q[0] * dq[2], 0.0)
 
 
 @nb.njit(cache=True)
 def jacobian(q, p, a):
-    """Quasi-linear matrix A = dF/dq + B(q)."""
+    """Quasi-linear matrix A = dF/dq + B(q), written into the 3x3 array a."""
     h = q[0]
     u = _velocity(h, q[1], p[P_H_DRY])
     c2 = p[P_GRAVITY] * max(h, 0.0)
-    for i in range(3):
-        for j in range(3):
-            a[i, j] = 0.0
+    a[:, :] = 0.0
     a[0, 1] = 1.0
     a[1, 0] = c2 - u * u
     a[1, 1] = 2.0 * u
@@ -64,13 +58,16 @@ def jacobian(q, p, a):
 
 
 @nb.njit(cache=True)
-def eigenvalues(q, p, lam):
-    h = q[0]
-    u = _velocity(h, q[1], p[P_H_DRY])
-    c = math.sqrt(p[P_GRAVITY] * max(h, 0.0))
-    lam[0] = u - c
-    lam[1] = 0.0
-    lam[2] = u + c
+def eigenvalues(q, p):
+    u = _velocity(q[0], q[1], p[P_H_DRY])
+    c = math.sqrt(p[P_GRAVITY] * max(q[0], 0.0))
+    return (u - c, 0.0, u + c)
+
+
+@nb.njit(cache=True)
+def max_abs_speed(q, p):
+    u = _velocity(q[0], q[1], p[P_H_DRY])
+    return abs(u) + math.sqrt(p[P_GRAVITY] * max(q[0], 0.0))
 
 
 @nb.njit(cache=True)
@@ -93,7 +90,6 @@ def signal_speeds(ql, qr, p):
         return ur - 2.0 * cr, ur + cr
     if hr <= h_dry:
         return ul - cl, ul + 2.0 * cl
-    # Roe averages
     sl = math.sqrt(hl)
     sr = math.sqrt(hr)
     u_roe = (sl * ul + sr * ur) / (sl + sr)
@@ -102,28 +98,22 @@ def signal_speeds(ql, qr, p):
 
 
 @nb.njit(cache=True)
-def abs_matrix_times(q, dq, p, out):
+def abs_matrix_times(q, dq, p):
     """|A(q)| dq from the eigen-decomposition of A (for the Osher/DOT solver).
 
     Closed form: dq is split on the right eigenvectors r(u-c) = (1, u-c, 0),
     r(0) = (c^2, 0, u^2-c^2), r(u+c) = (1, u+c, 0); the stationary field has
     |lambda| = 0 and drops out.
     """
-    g = p[P_GRAVITY]
     h = max(q[0], 0.0)
     u = _velocity(h, q[1], p[P_H_DRY])
-    c2 = g * h
+    c2 = p[P_GRAVITY] * h
     c = math.sqrt(c2)
     if c < 1e-12:
-        # Dry: all three speeds collapse onto u.
-        au = abs(u)
-        out[0] = au * dq[0]
-        out[1] = au * dq[1]
-        out[2] = 0.0
-        return
+        au = abs(u)  # dry: all three speeds collapse onto u
+        return (au * dq[0], au * dq[1], 0.0)
     den = u * u - c2
-    # Keep the resonant (critical-flow) denominator away from zero, with its sign.
-    tiny = 1e-12 * c2
+    tiny = 1e-12 * c2  # keep the critical-flow denominator away from zero, with its sign
     if abs(den) < tiny:
         den = tiny if den >= 0.0 else -tiny
     a2 = dq[2] / den
@@ -131,60 +121,45 @@ def abs_matrix_times(q, dq, p, out):
     d = (dq[1] - u * s) / c
     a1 = 0.5 * (s - d)
     a3 = 0.5 * (s + d)
-    l1 = abs(u - c)
-    l3 = abs(u + c)
-    out[0] = l1 * a1 + l3 * a3
-    out[1] = l1 * a1 * (u - c) + l3 * a3 * (u + c)
-    out[2] = 0.0
+    l1 = abs(u - c) * a1
+    l3 = abs(u + c) * a3
+    return (l1 + l3, l1 * (u - c) + l3 * (u + c), 0.0)
 
 
 @nb.njit(cache=True)
-def intermediate_fields(q, p, lam, r, l):
-    """The stationary (bed-step) field for HLLEM: returns how many fields it filled.
+def intermediate_field(q, p):
+    """The stationary (bed-step) field for HLLEM: (present, lambda, r, l) with l . r = 1.
 
-    lambda = 0, r = (c^2, 0, u^2 - c^2), l = (0, 0, 1/(u^2 - c^2)) so that l r = 1.
-    Near critical flow the field is dropped (HLLEM falls back to HLL there).
+    lambda = 0, r = (c^2, 0, u^2 - c^2), l = (0, 0, 1/(u^2 - c^2)). Near critical
+    flow the field is dropped (HLLEM falls back to HLL there).
     """
     h = max(q[0], 0.0)
     u = _velocity(h, q[1], p[P_H_DRY])
     c2 = p[P_GRAVITY] * h
     den = u * u - c2
     if c2 <= 0.0 or abs(den) < 1e-10 * c2:
-        return 0
-    lam[0] = 0.0
-    r[0, 0] = c2
-    r[1, 0] = 0.0
-    r[2, 0] = den
-    l[0, 0] = 0.0
-    l[0, 1] = 0.0
-    l[0, 2] = 1.0 / den
-    return 1
+        return False, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    return True, 0.0, (c2, 0.0, den), (0.0, 0.0, 1.0 / den)
 
 
 @nb.njit(cache=True)
-def dissipation_jump(ql, qr, p, out):
+def dissipation_jump(ql, qr, p):
     """The jump Rusanov's viscosity acts on: free surface, discharge, no bed.
 
     Diffusing eta = h + b instead of h keeps the lake at rest exact.
     """
-    out[0] = (qr[0] + qr[2]) - (ql[0] + ql[2])
-    out[1] = qr[1] - ql[1]
-    out[2] = 0.0
+    return ((qr[0] + qr[2]) - (ql[0] + ql[2]), qr[1] - ql[1], 0.0)
 
 
 @nb.njit(cache=True)
-def to_reconstruction(q, p, w):
+def to_reconstruction(q, p):
     """Reconstruct (eta, hu, b): eta is flat at rest, which keeps well-balancing."""
-    w[0] = q[0] + q[2]
-    w[1] = q[1]
-    w[2] = q[2]
+    return (q[0] + q[2], q[1], q[2])
 
 
 @nb.njit(cache=True)
-def from_reconstruction(w, p, q):
-    q[0] = w[0] - w[2]
-    q[1] = w[1]
-    q[2] = w[2]
+def from_reconstruction(w, p):
+    return (w[0] - w[2], w[1], w[2])
 
 
 @nb.njit(cache=True)
@@ -194,7 +169,8 @@ def admissible(q, p):
 
 @nb.njit(cache=True)
 def source_step(q, p, dt):
-    """No source: the bed slope is the non-conservative product. Dry cells lose momentum."""
+    """No source (the bed slope is the non-conservative product); nearly dry cells
+    get the desingularised momentum. Returns (new state, mixture volume removed)."""
     if q[0] < p[P_H_DRY]:
-        q[1] = q[0] * _velocity(q[0], q[1], p[P_H_DRY])
-    return 0.0
+        return (q[0], q[0] * _velocity(q[0], q[1], p[P_H_DRY]), q[2]), 0.0
+    return q, 0.0

@@ -21,7 +21,7 @@ from continuum.cases import PRECISIONS, Case
 from continuum.errors import NumericalFailure
 from continuum.reconstruction import LIMITERS
 from continuum.riemann import SOLVERS
-from continuum.scheme import N_GHOST, advance, first_bad_cell, fill_ghosts, max_speed, scratch
+from continuum.scheme import N_GHOST, advance, fill_ghosts, max_speed
 
 MAX_RETRIES = 8
 
@@ -61,11 +61,6 @@ class State:
         self.q = np.zeros((n + 2 * ng, nv), dtype=dtype)
         self.q[ng:ng + n] = spec.to_conserved(case.initial_primitive(), self.p)
         self.q_new = self.q.copy()
-        self.face_l = np.zeros_like(self.q)
-        self.face_r = np.zeros_like(self.q)
-        self.work = scratch(nv)
-        self.wbuf = np.zeros((11, nv), dtype=np.float64)
-        self.lam = np.zeros(nv, dtype=np.float64)
         self.boundary_flux = np.zeros((2, nv), dtype=np.float64)
         self.value = {side: np.zeros(nv) for side in ("left", "right")}
         self.mask = {side: np.zeros(nv, dtype=np.bool_) for side in ("left", "right")}
@@ -118,21 +113,18 @@ def solve(case: Case, progress: Callable | None = None) -> "Solution":
             raise NumericalFailure(f"run.max_steps = {case.max_steps} reached at t = {t:.6g} s before t_end")
         state.fill(t)
         if s is None:
-            s = max_speed(model_id, state.q, state.p, ng, state.lam)
+            s = max_speed(model_id, state.q, state.p, ng)
         target = out_times[next_out]
         dt = num.cfl * dx / s if s > 0 else target - t
         if dt_prev is not None:
             dt = min(dt, 2.0 * dt_prev)   # limit growth so a quiet state cannot hide a fast front
         dt = min(dt, target - t)
         for attempt in range(MAX_RETRIES + 1):
-            used, removed = advance(model_id, solver_id, num.order, limiter_id, state.q, state.q_new,
-                                    state.p, dt, dx, ng, state.face_l, state.face_r, state.work,
-                                    state.wbuf, state.boundary_flux)
-            bad = first_bad_cell(model_id, state.q_new, state.p, ng)
+            used, s_new, bad, removed = advance(model_id, solver_id, num.order, limiter_id, state.q,
+                                                state.q_new, state.p, dt, dx, ng, state.boundary_flux)
             # A posteriori CFL: the speeds of the new state count too, so a step that
             # created fast waves (near-vacuum, strong rarefactions) is not accepted.
-            s_new = max_speed(model_id, state.q_new, state.p, ng, state.lam) if bad < 0 else np.inf
-            courant = dt * max(used, s_new) / dx
+            courant = dt * max(used, s_new) / dx if bad < 0 else np.inf
             if courant <= num.cfl_max * (1.0 + 1e-12) and bad < 0:
                 break
             rejected += 1

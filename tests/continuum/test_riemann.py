@@ -6,22 +6,18 @@ from hypothesis import strategies as st
 
 from continuum import model_table as mt
 from continuum.riemann import SOLVERS, fluctuations, path_jump
-from continuum.scheme import scratch
 
 P = np.array([9.81, 1e-10])
 SW = mt.SHALLOW_WATER
 
 
 def _fl(solver, ql, qr):
-    dm, dp = np.zeros(3), np.zeros(3)
-    s = fluctuations(SOLVERS[solver].solver_id, SW, np.array(ql, float), np.array(qr, float), P, dm, dp, scratch(3))
-    return dm, dp, s
+    dm, dp, s = fluctuations(SOLVERS[solver].solver_id, SW, tuple(map(float, ql)), tuple(map(float, qr)), P)
+    return np.array(dm), np.array(dp), s
 
 
 def _adq(ql, qr):
-    out = np.zeros(3)
-    path_jump(SW, np.array(ql, float), np.array(qr, float), P, out, scratch(3))
-    return out
+    return np.array(path_jump(SW, tuple(map(float, ql)), tuple(map(float, qr)), P))
 
 
 wet = st.tuples(st.floats(0.01, 10.0), st.floats(-5.0, 5.0), st.floats(-1.0, 1.0))
