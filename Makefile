@@ -19,6 +19,10 @@ test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
+	@# PyClaw (compared against in fv_throughput) builds from source with gfortran.
+	@$(BIN)/python -c "import clawpack.pyclaw" 2>/dev/null || \
+	  { command -v gfortran >/dev/null && $(BIN)/python -m pip install --quiet clawpack==5.14.0; } || \
+	  echo "note: gfortran not found; fv_throughput runs without the PyClaw comparison"
 	@for b in benchmarks/*.py; do echo "== $$b"; $(BIN)/python $$b || exit 1; done
 
 clean-venv:
