@@ -1,0 +1,82 @@
+"""``granflow campaign run``, ``granflow calibrate``, ``granflow report``."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    top = subparsers.add_parser("campaign", help="DEM campaigns: sweeps of scenes run as resumable jobs")
+    group = top.add_subparsers(dest="campaign_command", required=True, metavar="CAMPAIGN_COMMAND")
+    run = group.add_parser(
+        "run", help="expand CAMPAIGN.toml into scenes and run every pending job (run + analysis)",
+        description="Expand CAMPAIGN.toml (a base scene and sweeps) into scenes, one job folder per scene id "
+                    "in DIR/jobs/, and run the pending ones through a concurrent.futures executor. Re-running "
+                    "resumes: finished jobs are skipped, killed ones restart, failed ones are kept unless "
+                    "--retry-failed. Writes DIR/results.csv and DIR/results.h5.")
+    run.add_argument("campaign", type=Path, help="campaign TOML file")
+    run.add_argument("--out", type=Path, required=True, help="campaign folder")
+    run.add_argument("--workers", type=int, default=2, help="jobs at a time (default 2)")
+    run.add_argument("--executor", choices=("local", "dask", "mpi"), default="local",
+                     help="local process pool (default), dask.distributed, or mpi4py.futures")
+    run.add_argument("--scheduler", help="dask only: address of a running scheduler (default: a LocalCluster)")
+    run.add_argument("--retry-failed", action="store_true", help="run failed jobs again")
+    run.set_defaults(handler=_run)
+
+    cal = subparsers.add_parser(
+        "calibrate", help="fit the closure relations to a campaign's coefficients; writes closure.json",
+        description="Fit C(h/d), the flow-rate relation, E1 and C* of C = C* E1 / (E1 + alpha_cu Fr d/h), "
+                    "alpha_cu, beta_cu and phi to the finished jobs of DIR, and the trends of r_h, r_U, r_C "
+                    "with width/d and h/d extrapolated to a target channel.")
+    cal.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
+    cal.add_argument("-o", "--output", type=Path, help="closure file (default DIR/closure.json)")
+    cal.add_argument("--target-width", type=float, help="target channel width in m (default 0.1, the thesis's)")
+    cal.add_argument("--target-depth", type=float,
+                     help="target flow depth in diameters (default: the campaign's median h/d)")
+    cal.add_argument("--include-unsteady", action="store_true",
+                     help="use sampled runs whose steady test failed (flagged in closure.json)")
+    cal.add_argument("--no-figures", action="store_true", help="skip the calibration PNGs")
+    cal.set_defaults(handler=_calibrate)
+
+    rep = subparsers.add_parser("report", help="report.md and PNG figures from a campaign/demo folder's files",
+                                description="Build DIR/report/report.md from the files in DIR alone.")
+    rep.add_argument("folder", type=Path, metavar="DIR", help="campaign or demo folder")
+    rep.add_argument("--out", type=Path, help="report folder (default DIR/report)")
+    rep.set_defaults(handler=_report)
+
+
+def _run(args) -> int:
+    from workflows.campaign import Campaign, run_campaign
+
+    campaign = Campaign.from_toml(args.campaign)
+    campaign.scenes()                                  # bad sweep values fail before any folder is made
+    run = run_campaign(campaign, args.out, workers=args.workers, executor=args.executor,
+                       address=args.scheduler, retry_failed=args.retry_failed)
+    print(f"{len(run.jobs)} jobs: {len(run.done) + len(run.skipped) - _n_failed_before(run)} done, "
+          f"{len(run.failed)} failed this time; results: {run.results}")
+    return 0
+
+
+def _n_failed_before(run) -> int:
+    from workflows.campaign import job_state
+    return sum(1 for j in run.skipped if job_state(run.out / "jobs" / j)["status"] == "failed")
+
+
+def _calibrate(args) -> int:
+    from workflows.calibrate import calibrate, summary_lines
+
+    out = args.output or args.campaign_dir / "closure.json"
+    closure = calibrate(args.campaign_dir, out, target_width=args.target_width, target_depth=args.target_depth,
+                        include_unsteady=args.include_unsteady, figures=not args.no_figures)
+    for line in summary_lines(closure):
+        print(line)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+def _report(args) -> int:
+    from workflows.report import write_report
+
+    path = write_report(args.folder, args.out)
+    print(f"report: {path}")
+    return 0

@@ -1,0 +1,350 @@
+"""``granflow report DIR``: one report.md with PNG figures, built from the files in DIR alone.
+
+DIR is a campaign folder (``campaign.json``, ``jobs/``, ``results.csv``) or a demo
+folder holding one under ``campaign/``, with optional ``closure.json`` (calibration),
+``continuum/<case>/solution.h5`` (continuum runs) and ``verification/report.md``.
+Nothing is recomputed: every number and figure comes from those files.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+# --------------------------------------------------------------------------- calibration figures
+
+def plot_calibration(closure: dict, out: Path) -> list[Path]:
+    """Fits over their points, parity, and the ratio trends; from closure.json's own data."""
+    plt = _plt()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    q = closure["fit_quality"]
+    data, fits, v = q["data"], q["fits"], closure["values"]
+    C = np.array(data["C"])
+    sC = np.array(data["C_stderr"]) if data.get("C_stderr") else None
+    hd, X, F1 = np.array(data["h_over_d"]), np.array(data["X"]), np.array(data["F1"])
+    steady = np.array([vv == "steady" for vv in data["verdict"]])
+    written = []
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    ax = axes[0, 0]
+    _points(ax, hd, C, sC, steady)
+    ch = fits["c_vs_h_over_d"]
+    if ch["converged"]:
+        xs = np.linspace(0, hd.max() * 1.1, 100)
+        coef = [p["value"] for p in ch["parameters"].values()]
+        ax.plot(xs, sum(c * xs ** k for k, c in enumerate(coef)), "--", label=f"{ch['model']}, R^2 {_f(ch['r2'])}")
+    ax.set(xlabel="h/d", ylabel="C", title="C against h/d (cf. 6.3.6)")
+    ax.legend(fontsize=7)
+
+    ax = axes[0, 1]
+    _points(ax, C, F1, None, steady)
+    fr = fits["flow_rate"]
+    if fr["converged"]:
+        cs = np.linspace(min(C.min(), v["c_star"]) * 0.95, max(C.max(), v["c_star"]) * 1.02, 100)
+        a, b = fr["parameters"]["a"]["value"], fr["parameters"]["b"]["value"]
+        ax.plot(cs, a + b * cs, "--", label=f"line a + b C, R^2 {_f(fr['r2'])}")
+    ax.plot(np.sort(C), v["e1"] * (v["c_star"] - np.sort(C)), ":", label="closure E1 (C* - C)")
+    ax.set(xlabel="C", ylabel="F1 = Q d / (B h^2 sqrt(g h))", title="flow-rate relation (cf. 6.3.7)")
+    ax.legend(fontsize=7)
+
+    ax = axes[1, 0]
+    _points(ax, X, C, sC, steady)
+    xs = np.linspace(0, X.max() * 1.3, 200)
+    cf = fits["concentration"]
+    ax.plot(xs, v["c_star"] * v["e1"] / (v["e1"] + xs), "--",
+            label=f"C* = {v['c_star']:.3f}, E1 = {v['e1']:.3g}, R^2 {_f(cf.get('r2'))}")
+    ax.set(xlabel="X = alpha_cu Fr d/h", ylabel="C", title="concentration closure (6.3.12)")
+    ax.legend(fontsize=7)
+
+    ax = axes[1, 1]
+    Fr, alpha = np.array(data["Fr"]), np.array(data["alpha_cu"])
+    _points(ax, Fr, alpha, None, steady)
+    tr = fits["alpha_cu"]["trend_with_Fr"]
+    ax.axhline(fits["alpha_cu"]["mean"], color="k", lw=0.8, label=f"mean {fits['alpha_cu']['mean']:.3f}")
+    if tr["converged"]:
+        xs = np.linspace(0, Fr.max() * 1.1, 50)
+        ax.plot(xs, tr["parameters"]["a0"]["value"] + tr["parameters"]["slope_per_Fr"]["value"] * xs, "--",
+                label="linear trend")
+    ax.set(xlabel="Fr", ylabel="alpha_cu", title="shape factor against Fr")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    written.append(_save(fig, out / "calibration_fits.png"))
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    par = fits["parity"]
+    qd, qc = np.array(par["q_dem"]), np.array(par["q_closure"])
+    ax = axes[0]
+    ax.loglog(qd, qc, "o")
+    lim = [min(qd.min(), qc.min()) * 0.7, max(qd.max(), qc.max()) * 1.4]
+    ax.plot(lim, lim, "k-", lw=0.8)
+    ax.set(xlabel="Q DEM (m^3/s)", ylabel="Q closure (m^3/s)",
+           title=f"discharge parity (rms rel. error {par['rms_relative_error']:.1%})")
+    ax = axes[1]
+    I, tn = np.array(data["I"]), np.tan(np.radians(data["slope_deg"]))
+    _points(ax, I, tn, None, steady)
+    fric = fits["friction"]
+    xs = np.linspace(0, I.max() * 1.1, 50)
+    ax.plot(xs, fric["parameters"]["mu_s"]["value"] + fric["parameters"]["k"]["value"] * xs, "--",
+            label=f"phi = {v['phi']:.2f} deg")
+    for s in fric.get("arrested_slopes", []):
+        ax.axhline(math.tan(math.radians(s)), color="r", lw=0.6, ls=":")
+    ax.set(xlabel="I = Fr d/h", ylabel="tan(slope)", title="friction (red: arrested runs)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    written.append(_save(fig, out / "calibration_parity.png"))
+
+    rt = q["ratios"]
+    fig, axes = plt.subplots(2, 3, figsize=(12, 7))
+    wd = np.array(data["width_over_d"])
+    for j, r in enumerate(("r_h", "r_U", "r_C")):
+        y = np.array(data[r])
+        e = np.array(data[f"{r}_stderr"]) if data.get(f"{r}_stderr") else None
+        ex = rt[r]["extrapolation"]
+        for i, (x, key, label) in enumerate(((wd, "width_over_d", "width / d"), (hd, "h_over_d", "h / d"))):
+            ax = axes[i, j]
+            _points(ax, x, y, e, steady)
+            if ex["value"] is not None:
+                tx = rt["target"][key]
+                ax.errorbar([tx], [ex["value"]], yerr=[ex["stderr"]], fmt="s", color="C3",
+                            label="target" + ("" if ex["constrained"] else " (not constrained)"))
+                ax.set_xscale("log")
+            ax.set(xlabel=label, ylabel=r)
+            ax.legend(fontsize=7)
+    fig.suptitle("wall-to-bulk ratios and their extrapolation to the target channel")
+    fig.tight_layout()
+    written.append(_save(fig, out / "calibration_ratios.png"))
+    return written
+
+
+def _points(ax, x, y, err, steady):
+    x, y = np.asarray(x), np.asarray(y)
+    ax.errorbar(x[steady], y[steady], yerr=None if err is None else np.asarray(err)[steady], fmt="o",
+                label="steady runs")
+    if (~steady).any():
+        ax.errorbar(x[~steady], y[~steady], yerr=None if err is None else np.asarray(err)[~steady], fmt="o",
+                    mfc="none", label="not steady")
+
+
+def _save(fig, path: Path) -> Path:
+    plt = _plt()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def _f(x):
+    return "n/a" if x is None else f"{x:.3f}"
+
+
+# --------------------------------------------------------------------------- continuum figures
+
+def plot_solution(solution_h5: Path, out_png: Path) -> dict:
+    """Snapshots of every field of a solution.h5 and its attributes (read with h5py only)."""
+    import h5py
+
+    plt = _plt()
+    with h5py.File(solution_h5, "r") as f:
+        x, t = f["x"][()], f["t"][()]
+        names = [k for k in ("eta", "h", "z_b", "U", "C", "u", "b") if k in f]
+        fields = {k: f[k][()] for k in names}
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.0 * len(names)), sharex=True, squeeze=False)
+    picks = np.unique(np.linspace(0, len(t) - 1, min(6, len(t))).astype(int))
+    for ax, k in zip(axes[:, 0], names):
+        for i in picks:
+            ax.plot(x, fields[k][i], label=f"t = {t[i]:.3g} s")
+        ax.set_ylabel(k)
+    axes[0, 0].legend(fontsize=7, ncol=3)
+    axes[-1, 0].set_xlabel("x (m)")
+    fig.tight_layout()
+    _save(fig, Path(out_png))
+    info = {"snapshots": int(len(t)), "t_end": float(t[-1]) if len(t) else None, "cells": int(len(x))}
+    for k in ("wall_time", "steps", "closure", "conservation_error", "scheme", "cells"):
+        if k in attrs:
+            val = attrs[k]
+            info[k] = val.item() if hasattr(val, "item") else val
+    return info
+
+
+# --------------------------------------------------------------------------- the report
+
+def _find_campaign(folder: Path) -> Path | None:
+    for cand in (folder, folder / "campaign"):
+        if (cand / "campaign.json").exists():
+            return cand
+    return None
+
+
+def write_report(folder, out=None) -> Path:
+    """Write ``out/report.md`` (default ``folder/report``) from the files in ``folder``."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no such folder")
+    out = Path(out) if out else folder / "report"
+    fig_dir = out / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    md = [f"# granflow report: {folder.resolve().name}", "",
+          "Built by `granflow report` from the files in this folder alone; every number below is read from "
+          "them (results.csv / coefficients.json, closure.json, solution.h5, verification/).", ""]
+    camp = _find_campaign(folder)
+    if camp is None and not any((folder / p).exists() for p in ("closure.json", "continuum", "verification")):
+        raise FileNotFoundError(f"{folder}: nothing to report (no campaign.json, closure.json, continuum/ or "
+                                "verification/)")
+    if camp is not None:
+        md += _campaign_section(camp, fig_dir, out)
+    closure_path = next((p for p in (folder / "closure.json", (camp or folder) / "closure.json") if p.exists()), None)
+    if closure_path is not None:
+        md += _closure_section(closure_path, fig_dir, out)
+    cont = folder / "continuum"
+    if cont.is_dir():
+        md += _continuum_section(cont, fig_dir, out)
+    ver = folder / "verification"
+    if (ver / "report.md").exists():
+        md += _verification_section(ver, fig_dir, out)
+    timing = folder / "timing.json"
+    if timing.exists():
+        t = json.loads(timing.read_text())
+        md += ["## Run times", "", "| stage | wall time (s) |", "|---|---|"]
+        md += [f"| {k} | {val:.1f} |" for k, val in t.items() if isinstance(val, (int, float))]
+        md += [""]
+    path = out / "report.md"
+    tmp = path.with_name("report.md.tmp")
+    tmp.write_text("\n".join(md) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def _rel(p: Path, out: Path) -> str:
+    return os.path.relpath(p, out)
+
+
+def _campaign_section(camp: Path, fig_dir: Path, out: Path) -> list[str]:
+    import pandas as pd
+
+    meta = json.loads((camp / "campaign.json").read_text())
+    md = [f"## DEM campaign `{meta['name']}`", "",
+          f"{len(meta['jobs'])} jobs ({meta['mode']} over " + ", ".join(f"`{k}` = {v}" for k, v in meta["sweep"].items())
+          + f"), {meta['ranks']} MPI rank(s) per job.", ""]
+    if not (camp / "results.csv").exists():
+        return md + ["(no results.csv yet: run `granflow campaign run`)", ""]
+    df = pd.read_csv(camp / "results.csv")
+    swept = [f"scene.{k}" for k in meta["sweep"]]
+    cols = ["job", "status", "verdict"] + [c for c in swept if c in df] + \
+           [c for c in ("h_mean", "U", "C", "Fr", "r_h", "r_U", "r_C", "alpha_cu", "beta_cu", "wall_time") if c in df]
+    md += ["| " + " | ".join(c.replace("scene.", "") for c in cols) + " |", "|" + "---|" * len(cols)]
+    for _, row in df.iterrows():
+        cells = []
+        for c in cols:
+            val = row[c]
+            if isinstance(val, float) and c in ("h_mean", "U", "C", "Fr", "r_h", "r_U", "r_C", "alpha_cu", "beta_cu"):
+                se = row.get(f"{c}_stderr")
+                cells.append("" if not np.isfinite(val) else f"{val:.4g}" + (f" ± {se:.2g}" if isinstance(se, float)
+                                                                             and np.isfinite(se) else ""))
+            elif isinstance(val, float):
+                cells.append("" if not np.isfinite(val) else f"{val:.4g}")
+            else:
+                cells.append("" if pd.isna(val) else str(val))
+        md.append("| " + " | ".join(cells) + " |")
+    md.append("")
+    failed = df[df["status"] == "failed"]
+    if len(failed):
+        md += ["Failed jobs:", ""] + [f"- `{r['job']}`: {r['reason']}" for _, r in failed.iterrows()] + [""]
+    for _, row in df[df["status"] == "done"].iterrows():
+        an = camp / "jobs" / row["job"] / "analysis"
+        pngs = [p for p in ("maps.png", "profiles.png", "flow_depth.png") if (an / p).exists()]
+        if not pngs:
+            continue
+        label = ", ".join(f"{c.replace('scene.', '')} = {row[c]}" for c in swept if c in row)
+        md += [f"### job `{row['job']}` ({label}, {row['verdict']})", ""]
+        for p in pngs:
+            dst = fig_dir / f"{row['job']}_{p}"
+            shutil.copyfile(an / p, dst)
+            md.append(f"![{p}]({_rel(dst, out)})")
+        md.append("")
+    return md
+
+
+def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
+    from workflows.calibrate import summary_lines
+
+    closure = json.loads(path.read_text())
+    pngs = plot_calibration(closure, fig_dir)
+    v, s = closure["values"], closure["stderr"]
+    md = ["## Calibrated closure", "", f"From `{path.name}` ({closure['relation']}), "
+          f"{len(closure['runs'])} runs.", "", "| value | fitted | stderr | unit |", "|---|---|---|---|"]
+    for k, unit in closure["units"].items():
+        se = s.get(k)
+        md.append(f"| {k} | {v[k]:.5g} | {'' if not se else f'{se:.2g}'} | {unit} |")
+    md += ["", "```"] + summary_lines(closure) + ["```", ""]
+    q = closure["fit_quality"]
+    if q.get("unsteady_runs"):
+        md += [f"**Note:** {len(q['unsteady_runs'])} of the runs did not pass the steady test "
+               "(calibrated with --include-unsteady): these numbers show the pipeline, not the material.", ""]
+    for name, fit in q["fits"].items():
+        if isinstance(fit, dict) and "model" in fit:
+            txt = f"- **{name}**: `{fit['model']}`; "
+            if fit.get("converged"):
+                txt += ", ".join(f"{k} = {p['value']:.4g} ± {(p['stderr'] or 0):.2g}" for k, p in fit["parameters"].items())
+                txt += f"; R² = {_f(fit.get('r2'))}, rms residual {fit['rms_residual']:.2g}, n = {fit['n']}"
+            else:
+                txt += f"not fitted: {fit.get('reason')}"
+            md.append(txt)
+    md.append("")
+    md += [f"![{p.name}]({_rel(p, out)})" for p in pngs] + [""]
+    rt = q["ratios"]
+    md += ["### Wall ratios at the target channel", "",
+           f"Target: width {rt['target']['width_m'] * 100:.3g} cm = {rt['target']['width_over_d']:.0f} d, "
+           f"h/d = {rt['target']['h_over_d']:.3g}; campaign sampled width/d {rt['sampled']['width_over_d']} and "
+           f"h/d {[round(x, 2) for x in rt['sampled']['h_over_d']]} (terms fitted: {rt['terms'] or 'none'}).", "",
+           "| ratio | campaign mean (min-max) | at target | stderr | note |", "|---|---|---|---|---|"]
+    for r in ("r_h", "r_U", "r_C"):
+        m, ex = rt[r]["mean"], rt[r]["extrapolation"]
+        val = "" if ex["value"] is None else f"{ex['value']:.3g}"
+        se = "" if ex.get("stderr") is None else f"{ex['stderr']:.2g}"
+        md.append(f"| {r} | {m['mean']:.3g} ({m['min']:.3g}-{m['max']:.3g}) | {val} | {se} | {ex['note']} |")
+    md += ["", "The thesis's 10 cm channel gave about 1.35, 1.45 and 1.15: scaled runs are only useful with the "
+           "distance of their ratios from the full-size ones, which the table states.", ""]
+    return md
+
+
+def _continuum_section(cont: Path, fig_dir: Path, out: Path) -> list[str]:
+    md = ["## Continuum runs", ""]
+    for sol in sorted(cont.glob("*/solution.h5")):
+        case = sol.parent.name
+        png = fig_dir / f"continuum_{case}.png"
+        info = plot_solution(sol, png)
+        md += [f"### {case}", "", "| " + " | ".join(info) + " |", "|" + "---|" * len(info),
+               "| " + " | ".join(str(v) for v in info.values()) + " |", "", f"![{case}]({_rel(png, out)})", ""]
+    note = cont / "NOTE.md"
+    if note.exists():
+        md += [note.read_text(), ""]
+    return md
+
+
+def _verification_section(ver: Path, fig_dir: Path, out: Path) -> list[str]:
+    md = ["## Verification of the finite volume core", "",
+          f"Full report: [{_rel(ver / 'report.md', out)}]({_rel(ver / 'report.md', out)}).", ""]
+    for png in sorted(ver.glob("*.png")):
+        dst = fig_dir / f"verification_{png.name}"
+        shutil.copyfile(png, dst)
+        md.append(f"![{png.stem}]({_rel(dst, out)})")
+    text = (ver / "report.md").read_text().splitlines()
+    tables = [ln for ln in text if ln.startswith("|")][:40]
+    if tables:
+        md += ["", "Summary tables (from the verification report):", ""] + tables
+    return md + [""]
