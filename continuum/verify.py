@@ -71,6 +71,8 @@ def riemann_case(rp: RiemannProblem, cells: int, solver: str, order: int, cfl: f
 
 def riemann_errors(cells_list, problems=RIEMANN_PROBLEMS, schemes=SCHEMES) -> pd.DataFrame:
     rows = []
+    for solver, order in schemes:  # load the compiled kernels before anything is timed
+        solve(riemann_case(problems[0], 16, solver, order))
     for rp in problems:
         exact = rp.exact
         for cells in cells_list:
@@ -116,6 +118,7 @@ def leveque_errors(cells: int = 400, reference_cells: int = 6400, schemes=SCHEME
             sol = solve(leveque_case(eps, cells, solver, order))
             err = np.abs(sol.final("eta") - eta_ref).sum() * (2.0 / cells)
             rows.append({"epsilon": eps, "solver": solver, "order": order, "cells": cells,
+                         "reference_cells": reference_cells,
                          "L1_eta": float(err), "L1_eta_relative_to_eps": float(err / (0.1 * eps)),
                          "wall_time_s": sol.wall_time})
     return pd.DataFrame(rows)

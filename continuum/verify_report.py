@@ -138,8 +138,8 @@ def write_report(results: VerificationResults, out_dir: str | Path) -> Path:
 
 All errors are L1 norms over the domain (units m^2 for h, m^3/s for hu) against
 exact solutions, except LeVeque's problem, which is compared with a
-fine-grid reference (second-order Osher, {int(results.leveque.cells.max())} -> reference cells
-coarsened by averaging).
+fine-grid reference (second-order Osher on {int(results.leveque.reference_cells.max())} cells,
+averaged onto the coarse grid).
 
 ## Exact Riemann problems, {int(r.cells.max())} cells, L1 error of h
 
