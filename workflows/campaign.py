@@ -396,7 +396,8 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
 
 
 def _progress_line(total, finished, n_failed, pending, futures, durations, workers, t0) -> str:
-    running = sum(1 for f in pending if f.running())
+    # A process pool marks one queued job beyond its workers as running: cap at the workers.
+    running = min(sum(1 for f in pending if f.running()), workers)
     waiting = len(pending) - running
     eta = "?"
     if durations and pending:

@@ -1,0 +1,89 @@
+"""Real tiny campaigns: a killed campaign resumes without re-running finished jobs or leaving
+half-written files; a failing job is recorded while the others complete (on a dask LocalCluster);
+a calibration over too few runs is refused in one line."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import pytest
+
+from workflows.campaign import Campaign, job_state, read_results, run_campaign
+from workflows.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _attempts(job: Path) -> int:
+    p = job / "attempts.jsonl"
+    return len(p.read_text().splitlines()) if p.exists() else 0
+
+
+def test_killed_campaign_resumes_without_rerunning_finished_jobs(campaign_file, tmp_path):
+    path = campaign_file('"channel.slope" = [28.0, 30.0]')
+    out = tmp_path / "out"
+    jobs = [out / "jobs" / s.id for s in Campaign.from_toml(path).scenes()]
+    cmd = [sys.executable, "-m", "workflows.cli", "campaign", "run", str(path), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 150
+        while time.time() < deadline and not ((jobs[0] / "job.json").exists() and _attempts(jobs[1]) >= 1):
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.2)
+        assert (jobs[0] / "job.json").exists(), "first job did not finish in time"
+        time.sleep(1.0)                                   # let the second job's LAMMPS get going
+        os.killpg(proc.pid, signal.SIGKILL)               # the whole campaign: main process and worker
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert job_state(jobs[0])["status"] == "done"
+    assert job_state(jobs[1])["status"] == "pending"      # killed: nothing says it is done
+    for f in (jobs[1] / "run").glob("*"):                 # anything under a final name is whole
+        if f.name == "particles.h5":
+            with h5py.File(f, "r") as h:
+                assert h["time"].shape[0] > 0
+        if f.name == "run.json":
+            json.loads(f.read_text())
+    first_record = (jobs[0] / "run" / "run.json").read_text()
+
+    run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
+    assert run.skipped == [jobs[0].name] and run.done == [jobs[1].name] and not run.failed
+    assert _attempts(jobs[0]) == 1                        # never run twice
+    assert _attempts(jobs[1]) == 2                        # the killed attempt, then the restart
+    assert (jobs[0] / "run" / "run.json").read_text() == first_record
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+    table = read_results(out)
+    assert list(table["status"]) == ["done", "done"] and table["C"].notna().all()
+
+
+def test_failing_job_is_recorded_and_others_complete_on_dask(campaign_file, tmp_path, capsys):
+    pytest.importorskip("dask.distributed")
+    # E = 200 Pa passes the Scene's checks but the pile would overlap far beyond max_overlap:
+    # the job's run refuses it (a bad scene that slipped past the campaign).
+    path = campaign_file('"particles.youngs_modulus" = [1.0e6, 200.0]', mode="grid")
+    out = tmp_path / "out"
+    run = run_campaign(Campaign.from_toml(path), out, workers=2, executor="dask", log=lambda m: None)
+    assert len(run.done) == 1 and len(run.failed) == 1
+    reason = next(iter(run.failed.values()))
+    assert "too soft" in reason and "particles.youngs_modulus" in reason
+    failed_job = out / "jobs" / next(iter(run.failed))
+    assert job_state(failed_job)["status"] == "failed"
+    table = read_results(out)
+    assert sorted(table["status"]) == ["done", "failed"]
+    assert "too soft" in table.loc[table["status"] == "failed", "reason"].iloc[0]
+    # Re-running keeps the failure (no retry unless asked) and runs nothing.
+    again = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
+    assert len(again.skipped) == 2 and not again.done
+    # One finished run is fewer than any fit needs.
+    capsys.readouterr()
+    assert main(["calibrate", str(out), "--include-unsteady"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "calibration needs at least 3 runs" in err and "has 1 of 2" in err
