@@ -120,6 +120,7 @@ def write_report(results: VerificationResults, out_dir: str | Path) -> Path:
     _atomic_csv(results.leveque, out / "leveque_errors.csv")
     _atomic_csv(results.lake, out / "lake_at_rest.csv")
     _atomic_csv(results.convergence, out / "convergence.csv")
+    _atomic_csv(results.bed_step, out / "bed_step_agreement.csv")
     cheap = cheapest_schemes(results.riemann)
     _atomic_csv(cheap, out / "cheapest_scheme.csv")
     _plot_error_time(results.riemann, out / "error_vs_time.png")
@@ -159,6 +160,13 @@ Plot: `convergence.png`.
 ## LeVeque (1998): perturbation over a bump, t = 0.2 s
 
 {_md_table(results.leveque)}
+
+## Dam break over a bed step: the solvers against each other
+
+No closed form is used here; every scheme is compared with second-order
+Osher on {int(results.bed_step.reference_cells.max())} cells (L1 distance of eta, m^2):
+
+{_md_table(results.bed_step)}
 
 ## Lake at rest (epsilon = 0): the C-property
 

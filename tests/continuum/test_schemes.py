@@ -45,3 +45,12 @@ def test_second_order_beats_first_order_on_every_riemann_problem():
     errors = verify.riemann_errors((400,), schemes=[("hllem", 1), ("hllem", 2)])
     piv = errors.pivot_table(index="problem", columns="order", values="L1_h")
     assert (piv[2] < piv[1]).all()
+
+
+def test_solvers_agree_over_a_bed_step():
+    """The non-conservative product: all schemes approach the same solution over a step."""
+    df = verify.bed_step_agreement((200, 800), reference_cells=3200)
+    piv = df.pivot_table(index=["solver", "order"], columns="cells", values="L1_eta")
+    assert (piv[800] < 0.6 * piv[200]).all(), piv.to_string()
+    assert (piv[800] < 0.02).all(), piv.to_string()
+    assert df.mass_error.max() < 1e-12
