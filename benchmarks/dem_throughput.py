@@ -5,7 +5,9 @@ and the speed-up on 2 MPI ranks. Prints one JSON object.
 Targets (issue 3): in-process / lmp >= 0.95 (orchestration and sampling cost at most 5 %),
 2-rank speed-up >= 1.8. Both runs do the same phases with the same fixed lengths: the
 steady test is switched off by a tolerance no flow can meet, and settling by an energy
-threshold no pile reaches, so the step counts agree exactly.
+threshold no pile reaches, so the step counts agree exactly. `lmp_speedup_2_ranks` runs the
+stock binary on 2 ranks as well: on a machine shared with other work, both speed-ups fall
+together, which tells contention from orchestration cost. Run it on a quiet machine.
 """
 from __future__ import annotations
 
@@ -55,6 +57,13 @@ def main() -> None:
         rec2 = run_scene(scene, tmp / "np2", np=2, progress=False)
         wall_np2 = time.perf_counter() - t0
 
+        # The same input on 2 ranks of stock lmp: tells a busy machine from our overhead.
+        mpiexec = Path(sys.executable).parent / "mpiexec"
+        t0 = time.perf_counter()
+        subprocess.run([str(mpiexec), "-n", "2", str(lmp), "-in", "in.lmp", "-log", "none",
+                        "-screen", "none"], cwd=tmp / "lmp", check=True)
+        wall_lmp_np2 = time.perf_counter() - t0
+
     n, steps = rec1.n_particles, rec1.steps
     inproc = n * steps / wall_inproc
     stock = n * steps / wall_lmp
@@ -71,8 +80,10 @@ def main() -> None:
         "np2_particle_steps_per_s": round(n * rec2.steps / wall_np2),
         "speedup_2_ranks": round(wall_inproc / wall_np2, 3),
         "target_speedup_2_ranks": 1.8,
+        "lmp_speedup_2_ranks": round(wall_lmp / wall_lmp_np2, 3),
         "wall_s": {"inprocess": round(wall_inproc, 2), "lmp": round(wall_lmp, 2),
-                   "inprocess_np2": round(wall_np2, 2)},
+                   "inprocess_np2": round(wall_np2, 2),
+                   "lmp_np2": round(wall_lmp_np2, 2)},
         "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2),
     }

@@ -133,11 +133,16 @@ def build_deck(scene: Scene, *, tilt: float = 0.0, include_geometry: bool = True
             geometry += fragment("base_rough", d=d, ax=ch.width / nx, ay=ch.length / ny,
                                  width=width, length=length, density=p.density,
                                  jitter_xy=0.15 * d, jitter_z=0.2 * d, seed_base=rc.seed + 101)
-        x0 = 0.5 * p.max_diameter if scene.walls.side_walls else 0.0
-        geometry += fragment("insert", insert_density=rc.insert_density, x0=x0,
-                             x1=x0 + scene.insert_width_m, length=length, z0=scene.insert_bottom,
-                             z1=scene.insert_top, n_insert=scene.n_insert,
-                             seed_insert=rc.seed + 202, dmax=p.max_diameter)
+        lat = scene.insert_lattice
+        z0 = scene.insert_bottom
+        geometry += fragment("insert", insert_density=rc.insert_density, nx=lat.nx, ny=lat.ny,
+                             nz=lat.nz, ax=lat.ax, ay=lat.ay, az=lat.az, excess=lat.excess,
+                             origin_z=(z0 / lat.az) % 1.0, width=width, length=length, z0=z0,
+                             z1=z0 + lat.nz * lat.az)
+        if lat.excess > 0:
+            geometry += fragment("insert_excess", excess=lat.excess, seed_delete=rc.seed + 404)
+        if lat.jitter > 0:
+            geometry += fragment("insert_jitter", jitter=lat.jitter, seed_insert=rc.seed + 202)
         if p.diameter_spread > 0:
             geometry += fragment("sizes_spread", d=d, spread=p.diameter_spread,
                                  half_spread=0.5 * p.diameter_spread, seed_size=rc.seed + 303,

@@ -32,9 +32,10 @@ BASES = ("flat", "rough", "bed")
 # Loose random packing of settled, frictional spheres: sets how many grains a
 # requested fill height needs. The settled depth comes out within a few percent.
 SETTLED_PACKING = 0.58
-# Random sequential insertion jams near a packing fraction of 0.38 (0.73 per d^3);
-# above about 0.5 per d^3 create_atoms would give up on many grains.
-MAX_INSERT_DENSITY = 0.5
+# Upper limit of run.insert_density; the lattice also keeps its spacing above the largest
+# diameter (INSERT_CLEARANCE), which caps the density for wide size distributions.
+MAX_INSERT_DENSITY = 0.7
+INSERT_CLEARANCE = 1.02
 
 
 class SceneError(ValueError):
@@ -212,10 +213,11 @@ class Scene:
         _check(n_free >= 2, "channel.fill_height", self.channel.fill_height,
                "a depth that holds at least 2 grains")
         if self.channel.box_height > 0:
-            density = self.required_insert_density
-            _check(density <= MAX_INSERT_DENSITY, "channel.box_height", self.channel.box_height,
-                   f"a box that holds the {self.n_insert} grains (needs {density:.2f} grains per d^3,"
-                   f" at most {MAX_INSERT_DENSITY}); raise box_height or lower fill_height")
+            room = _lattice_capacity(self, self.channel.box_height * self.d - self.base_top,
+                                     _min_spacing(self))
+            _check(room >= self.n_insert, "channel.box_height", self.channel.box_height,
+                   f"a box that holds the {self.n_insert} grains (this one holds {room} without "
+                   "overlaps); raise box_height or lower fill_height")
         dt = self.run.timestep
         if dt > 0:
             from dem.contact import hertz_contact_time  # local: contact imports nothing from here
@@ -262,28 +264,18 @@ class Scene:
         return self.n_free + self.n_bed
 
     @property
-    def insert_width_m(self) -> float:
-        # With side walls, keep the largest grain clear of them at insertion.
-        if self.walls.side_walls:
-            return self.width_m - self.particles.max_diameter
-        return self.width_m
+    def insert_lattice(self) -> "InsertLattice":
+        """Where the grains start: a jittered lattice above the base (see InsertLattice)."""
+        return _insert_lattice(self)
 
     @property
     def insert_bottom(self) -> float:
-        return self.base_top + 0.5 * self.particles.max_diameter
+        return self.base_top
 
     @property
     def insert_top(self) -> float:
-        if self.channel.box_height > 0:
-            return self.channel.box_height * self.d - 0.5 * self.particles.max_diameter
-        height = self.n_insert * self.d ** 3 / (self.run.insert_density * self.insert_width_m
-                                               * self.length_m)
-        return self.insert_bottom + height
-
-    @property
-    def required_insert_density(self) -> float:
-        height = max(self.insert_top - self.insert_bottom, 1e-30)
-        return self.n_insert * self.d ** 3 / (self.insert_width_m * self.length_m * height)
+        lat = self.insert_lattice
+        return self.base_top + lat.nz * lat.az
 
     @property
     def impact_speed(self) -> float:
@@ -383,3 +375,65 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, str):
         return json.dumps(value)
     return repr(value)
+
+
+@dataclass(frozen=True)
+class InsertLattice:
+    """Starting positions: nx x ny x nz lattice points with spacings (ax, ay, az) in m, the
+    first at half a spacing from x = 0, y = 0 and the base top; surplus points (``excess``)
+    are deleted at random and the rest jittered by up to ``jitter`` m on each axis.
+
+    Why a lattice: random insertion with an overlap test is O(N^2) in LAMMPS (minutes for
+    the 100,000 grains of the full channel) and a lattice cannot overlap by construction.
+    The spacings fit the width and the periodic length exactly, so no gap opens at a wall
+    or at the periodic boundary, and the jitter (0.4 of the clearance) keeps every pair
+    and every grain-wall distance above contact.
+    """
+
+    nx: int
+    ny: int
+    nz: int
+    ax: float
+    ay: float
+    az: float
+    jitter: float
+    excess: int
+
+
+def _min_spacing(scene: "Scene") -> float:
+    return INSERT_CLEARANCE * scene.particles.max_diameter
+
+
+def _fit(extent: float, spacing: float) -> tuple[int, float]:
+    n = max(1, int(math.floor(extent / spacing + 1e-9)))
+    return n, extent / n
+
+
+def _lattice_capacity(scene: "Scene", height: float, spacing: float) -> int:
+    nx, _ = _fit(scene.width_m, spacing)
+    ny, _ = _fit(scene.length_m, spacing)
+    nz = int(math.floor(height / spacing + 1e-9))
+    if nx * spacing > scene.width_m + 1e-12 or ny * spacing > scene.length_m + 1e-12:
+        return 0
+    return nx * ny * max(nz, 0)
+
+
+def _insert_lattice(scene: "Scene") -> InsertLattice:
+    d, n = scene.d, scene.n_insert
+    if scene.channel.box_height > 0:
+        # The widest spacing whose lattice in the given box still holds every grain.
+        height = scene.channel.box_height * d - scene.base_top
+        lo = _min_spacing(scene)
+        hi = max(lo, min(scene.width_m, scene.length_m, height))
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _lattice_capacity(scene, height, mid) >= n else (lo, mid)
+        spacing = lo
+    else:
+        spacing = max(d * scene.run.insert_density ** (-1.0 / 3.0), _min_spacing(scene))
+    nx, ax = _fit(scene.width_m, spacing)
+    ny, ay = _fit(scene.length_m, spacing)
+    az = spacing
+    nz = -(-n // (nx * ny))
+    clearance = min(ax, ay, az) - scene.particles.max_diameter
+    return InsertLattice(nx, ny, nz, ax, ay, az, 0.4 * max(clearance, 0.0), nx * ny * nz - n)

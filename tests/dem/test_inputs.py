@@ -60,12 +60,13 @@ def test_side_walls_fixed_boundary():
 
 def test_weir_only_with_weir():
     plain = render(scene())
-    assert "weir" not in plain and "wall/gran/region" not in plain and "delete_atoms" not in plain
+    assert "weir" not in plain and "wall/gran/region" not in plain
+    assert "delete_atoms    group" not in plain
     text = render(scene(channel={"weir_height": 4.0}))
     assert "fix             weir free wall/gran/region granular" in text
     assert re.search(r"^region\s+weir block .* side out units box$", text, re.M)
     # Grains near the block are deleted before the region wall is defined.
-    assert text.index("delete_atoms") < text.index("wall/gran/region")
+    assert text.index("delete_atoms    group weircut") < text.index("wall/gran/region")
 
 
 def test_bases():

@@ -34,7 +34,7 @@ def test_tiny_chute_flows_and_writes_valid_particles(tmp_path):
     on_disk = json.loads((tmp_path / "run.json").read_text())
     assert on_disk["verdict"] == record.verdict and on_disk["scene_id"] == scene.id
     assert on_disk["lammps_version"].startswith("LAMMPS 2025")
-    assert on_disk["steps"] == record.steps > 0 and on_disk["simulated_time"] > 0.2
+    assert on_disk["steps"] == record.steps > 0 and on_disk["simulated_time"] > 0.15
     frames = ParticleFrames.open(tmp_path / "particles.h5")
     assert frames.n_frames == record.n_frames >= 4
     assert frames.n_particles == record.n_particles
@@ -119,3 +119,11 @@ def test_weir_blocks_grains_and_bed_stays_frozen(tmp_path, side_walls):
     x = frame.position[free]
     inside = (x[:, 1] > y0) & (x[:, 1] < y1) & (x[:, 2] < h)
     assert not inside.any(), "grain centres inside the weir block"
+
+
+def test_overlap_check_ends_a_too_soft_run(tmp_path):
+    # A limit below the overlaps of ordinary impacts must end the run with a verdict, not data.
+    record = run_scene(tiny(run__max_overlap=0.004, run__flow_time=0.05, run__sample_unsteady=True),
+                       tmp_path, progress=False)
+    assert record.verdict == "too_soft" and "overlap" in record.reason
+    assert record.particles is None and json.loads((tmp_path / "run.json").read_text())["verdict"] == "too_soft"
