@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dem import contact, inputs, preflight
+from dem import contact, contact_stress, inputs, preflight
 from dem.lammps_session import LammpsError, clean_message, lammps_version, mpich_file, open_lammps
 from dem.overlaps import max_overlap
 from dem.scene import GRAVITY, Scene
@@ -320,31 +320,12 @@ class _Runner:
         return frames
 
     def _stress(self, g) -> np.ndarray:
-        """Contact stress x volume per grain (Pa m^3; xx yy zz xy xz yz; negative in compression).
-
-        Grain-grain part from ``compute stress/atom NULL pair``; each wall contact adds
-        (contact point - centre) (x) force, symmetrised: the wall takes no share of the
-        branch vector because it is not a grain.
-        """
+        """Contact stress x volume per grain (see dem.contact_stress)."""
         n = len(g["id"])
-        stress = np.ctypeslib.as_array(self.lmp.gather("f_storestress", 1, 6)).reshape(n, 6).copy()
-        for fix_id in inputs.wall_fix_ids(self.scene):
-            c = np.ctypeslib.as_array(self.lmp.gather(f"f_{fix_id}", 1, 8)).reshape(n, 8)
-            touching = c[:, 0] > 0
-            branch = c[:, 4:7] - g["x"]
-            f = c[:, 1:4]
-            # Periodic images: the contact point sits within one radius of the centre.
-            for axis, size in ((0, self.scene.width_m), (1, self.scene.length_m)):
-                branch[:, axis] -= size * np.round(branch[:, axis] / size)
-            w = np.where(touching[:, None], 1.0, 0.0)
-            b, fv = branch * w, f * w
-            stress[:, 0] += b[:, 0] * fv[:, 0]
-            stress[:, 1] += b[:, 1] * fv[:, 1]
-            stress[:, 2] += b[:, 2] * fv[:, 2]
-            stress[:, 3] += 0.5 * (b[:, 0] * fv[:, 1] + b[:, 1] * fv[:, 0])
-            stress[:, 4] += 0.5 * (b[:, 0] * fv[:, 2] + b[:, 2] * fv[:, 0])
-            stress[:, 5] += 0.5 * (b[:, 1] * fv[:, 2] + b[:, 2] * fv[:, 1])
-        return stress
+        pair = np.ctypeslib.as_array(self.lmp.gather("f_storestress", 1, 6)).reshape(n, 6)
+        walls = [np.ctypeslib.as_array(self.lmp.gather(f"f_{fix_id}", 1, 8)).reshape(n, 8)
+                 for fix_id in inputs.wall_fix_ids(self.scene)]
+        return contact_stress.total(pair, walls, g["x"], self.scene.width_m, self.scene.length_m)
 
     # -- checks, progress, restarts ----------------------------------------------------
     @property

@@ -107,3 +107,16 @@ timestep {dt}
 variable ratio equal vz[1]/{v}
 """
     assert _impact(setup, "ratio", steps) == pytest.approx(e_wall, rel=0.02)
+
+
+def test_wall_contact_stress_of_a_grain_resting_on_the_base():
+    from dem.contact_stress import wall_part
+    import numpy as np
+    r, weight = 0.5e-3, 2e-6
+    x = np.array([[1e-3, 2e-3, r]])
+    contacts = np.array([[1.0, 0.0, 0.0, weight, 1e-3, 2e-3, 0.0, r]])
+    s = wall_part(contacts, x, width=5e-3, length=5e-3)
+    # Branch (0, 0, -r), force (0, 0, +W): S_zz = -r W (compressive), nothing else.
+    assert np.allclose(s, [[0, 0, -r * weight, 0, 0, 0]])
+    contacts[0, 0] = 0.0
+    assert np.all(wall_part(contacts, x, 5e-3, 5e-3) == 0)
