@@ -46,20 +46,16 @@ def register(subparsers) -> None:
 
 
 def _run(args) -> int:
-    from workflows.campaign import Campaign, run_campaign
+    from workflows.campaign import Campaign, job_state, run_campaign
 
     campaign = Campaign.from_toml(args.campaign)
     campaign.scenes()                                  # bad sweep values fail before any folder is made
     run = run_campaign(campaign, args.out, workers=args.workers, executor=args.executor,
                        address=args.scheduler, retry_failed=args.retry_failed)
-    print(f"{len(run.jobs)} jobs: {len(run.done) + len(run.skipped) - _n_failed_before(run)} done, "
-          f"{len(run.failed)} failed this time; results: {run.results}")
+    states = [job_state(run.out / "jobs" / j)["status"] for j in run.jobs]
+    print(f"{len(states)} jobs: {states.count('done')} done, {states.count('failed')} failed, "
+          f"{states.count('pending')} pending; results: {run.results}")
     return 0
-
-
-def _n_failed_before(run) -> int:
-    from workflows.campaign import job_state
-    return sum(1 for j in run.skipped if job_state(run.out / "jobs" / j)["status"] == "failed")
 
 
 def _calibrate(args) -> int:

@@ -116,10 +116,22 @@ def plot_calibration(closure: dict, out: Path) -> list[Path]:
         for i, (x, key, label) in enumerate(((wd, "width_over_d", "width / d"), (hd, "h_over_d", "h / d"))):
             ax = axes[i, j]
             _points(ax, x, y, e, steady)
+            fit = rt[r]["fit"]
+            tx = rt["target"][key]
+            if fit.get("converged"):
+                # The fitted trend along this axis, the other regressor at the campaign's mean.
+                pars = fit["parameters"]
+                xs = np.geomspace(min(x.min(), tx), max(x.max(), tx), 100)
+                ys = np.full_like(xs, pars["b0"]["value"])
+                for term, col in (("ln_width_over_d", wd), ("ln_h_over_d", hd)):
+                    b = pars.get(f"b_{term}")
+                    if b is not None:
+                        ys = ys + b["value"] * (np.log(xs) if term.endswith(key) else np.mean(np.log(col)))
+                ax.plot(xs, ys, "--", color="C2", label="fitted trend")
             if ex["value"] is not None:
-                tx = rt["target"][key]
                 ax.errorbar([tx], [ex["value"]], yerr=[ex["stderr"]], fmt="s", color="C3",
                             label="target" + ("" if ex["constrained"] else " (not constrained)"))
+            if key == "width_over_d":
                 ax.set_xscale("log")
             ax.set(xlabel=label, ylabel=r)
             ax.legend(fontsize=7)

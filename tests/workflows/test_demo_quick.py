@@ -1,0 +1,44 @@
+"""The quick demo end to end (real LAMMPS, real HDF5, the real solver): a three-slope tiny campaign,
+analysis, calibration, the continuum hand-off, the verification report, and the combined report,
+which `granflow report` rebuilds from the files alone."""
+from __future__ import annotations
+
+import json
+
+from continuum.closures import Closure
+from workflows.campaign import read_results
+from workflows.cli import main
+
+
+def test_quick_demo_end_to_end(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--quick", "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    report = out / "report" / "report.md"
+    assert f"Report: {report}" in printed.out
+    table = read_results(out / "campaign")
+    assert len(table) == 3 and (table["status"] == "done").all()
+    closure = json.loads((out / "closure.json").read_text())
+    assert closure["format"] == "granflow.closure/1" and sorted(closure["runs"]) == sorted(table["job"])
+    fits = closure["fit_quality"]["fits"]
+    for name in ("c_vs_h_over_d", "flow_rate", "concentration", "friction"):
+        assert fits[name]["converged"], name
+        assert all(p["stderr"] is None or p["stderr"] >= 0 for p in fits[name]["parameters"].values())
+    assert len(fits["parity"]["q_dem"]) == 3
+    for r in ("r_h", "r_U", "r_C"):
+        assert closure["fit_quality"]["ratios"][r]["extrapolation"]["value"] is not None
+    loaded = Closure.from_json(out / "closure.json")    # the continuum model's reader accepts it
+    assert loaded.d == 0.75e-3 and loaded.e1 == closure["values"]["e1"]
+    text = report.read_text()
+    for section in ("## DEM campaign", "## Calibrated closure", "## Continuum runs", "## Verification", "## Run times"):
+        assert section in text
+    for png in ("calibration_fits.png", "calibration_parity.png", "calibration_ratios.png"):
+        assert (out / "report" / "figures" / png).stat().st_size > 1000
+    assert (out / "verification" / "report.md").exists()
+    # The report is a function of the files: rebuilt elsewhere it reads the same.
+    assert main(["report", str(out), "--out", str(tmp_path / "again")]) == 0
+    assert (tmp_path / "again" / "report.md").read_text().replace("again", "report") == \
+        text.replace("again", "report")
+    # A second demo resumes: every DEM job is skipped.
+    assert main(["demo", "--quick", "--out", str(out)]) == 0
+    assert "3 already finished, 0 to run" in capsys.readouterr().err
