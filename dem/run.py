@@ -140,14 +140,23 @@ class _Runner:
         extra = f" start {start} stop {stop}" if start is not None else ""
         self.cmd(f"run {n}{extra} pre {'yes' if first else 'no'} post no")
 
+    def _array(self, name: str, kind: int, width: int) -> np.ndarray:
+        n = self.lmp.get_natoms()
+        a = np.ctypeslib.as_array(self.lmp.gather_atoms(name, kind, width))
+        return (a.reshape(n, width) if width > 1 else a).copy()
+
     def gather(self):
-        """Arrays of all grains (every rank gets them; LAMMPS orders them by atom id)."""
-        lmp = self.lmp
-        n = lmp.get_natoms()
-        g = lambda name, t, c: np.ctypeslib.as_array(lmp.gather_atoms(name, t, c)).reshape(n, c) \
-            if c > 1 else np.ctypeslib.as_array(lmp.gather_atoms(name, t, c)).copy()
-        return {"x": g("x", 1, 3).copy(), "v": g("v", 1, 3).copy(), "radius": g("radius", 1, 1),
-                "mass": g("rmass", 1, 1), "type": g("type", 0, 1), "id": g("id", 0, 1)}
+        """Arrays of all grains, ordered by atom id, on every rank (each gather is collective).
+
+        Ids, types, radii and masses change only between phases (the bed freezes after
+        settling), so they are gathered once per phase; positions and velocities every time.
+        Fewer collectives matter with several ranks: each one is a synchronisation point.
+        """
+        if getattr(self, "_static_phase", None) != self.phase:
+            self._static = {"radius": self._array("radius", 1, 1), "mass": self._array("rmass", 1, 1),
+                            "type": self._array("type", 0, 1), "id": self._array("id", 0, 1)}
+            self._static_phase = self.phase
+        return {"x": self._array("x", 1, 3), "v": self._array("v", 1, 3), **self._static}
 
     # -- the run -------------------------------------------------------------------
     def run(self) -> RunRecord:
