@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -37,6 +38,11 @@ SCENE = {
 }
 
 
+def _loop_time(log: Path) -> float:
+    """Sum of LAMMPS's "Loop time of T on P procs" lines: time spent stepping."""
+    return sum(float(t) for t in re.findall(r"Loop time of ([0-9.eE+-]+) on", log.read_text()))
+
+
 def main() -> None:
     scene = Scene.from_dict(SCENE)
     with tempfile.TemporaryDirectory() as tmp:
@@ -44,6 +50,7 @@ def main() -> None:
         t0 = time.perf_counter()
         rec1 = run_scene(scene, tmp / "np1", np=1, progress=False)
         wall_inproc = time.perf_counter() - t0
+        loop1 = _loop_time(tmp / "np1" / "log.lammps")
 
         (tmp / "lmp").mkdir()
         (tmp / "lmp" / "in.lmp").write_text(render(scene))
@@ -56,6 +63,7 @@ def main() -> None:
         t0 = time.perf_counter()
         rec2 = run_scene(scene, tmp / "np2", np=2, progress=False)
         wall_np2 = time.perf_counter() - t0
+        loop2 = _loop_time(tmp / "np2" / "log.lammps")
 
         # The same input on 2 ranks of stock lmp: tells a busy machine from our overhead.
         mpiexec = Path(sys.executable).parent / "mpiexec"
@@ -81,6 +89,10 @@ def main() -> None:
         "speedup_2_ranks": round(wall_inproc / wall_np2, 3),
         "target_speedup_2_ranks": 1.8,
         "lmp_speedup_2_ranks": round(wall_lmp / wall_lmp_np2, 3),
+        # Share of the wall time spent outside LAMMPS's time-stepping loops (start-up, checks,
+        # gathers, HDF5): independent of how busy the machine is.
+        "orchestration_share_np1": round(1 - loop1 / wall_inproc, 3),
+        "orchestration_share_np2": round(1 - loop2 / wall_np2, 3),
         "wall_s": {"inprocess": round(wall_inproc, 2), "lmp": round(wall_lmp, 2),
                    "inprocess_np2": round(wall_np2, 2),
                    "lmp_np2": round(wall_lmp_np2, 2)},
