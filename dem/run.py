@@ -185,6 +185,7 @@ class _Runner:
             self.phases = state.get("phases", {})
             self.warnings.append(f"resumed from {state['file']} at step {self.step}")
         self.version = lammps_version(self.lmp)
+        self._last_progress = (time.perf_counter(), self.step)
         self.arrest_velocity = rc.arrest_speed * math.sqrt(GRAVITY * s.d)
         verdict, reason, steady_time, trends, frames = "not_steady", "", None, {}, 0
         for name in todo:
@@ -378,13 +379,13 @@ class _Runner:
         if last is not None and now > last[0] and self.step > last[1]:
             rate = (self.step - last[1]) / (now - last[0])
         self._last_progress = (now, self.step)
-        eta = (total - done) / rate if rate > 0 else float("nan")
+        eta = f"{(total - done) / rate:6.0f} s" if rate > 0 else "     ? s"
         extra = ""
         if ke is not None:
             extra = f"  KE {ke:.3e} J  v_flow {vflow:+.4f} m/s"
         bound = " (at most)" if self.phase in ("settle", "flow") else ""
         self._say(f"[{self.phase:6s}] t {self._now():8.4f} s  step {self.step:9d}  {rate:8.0f} steps/s"
-                  f"{extra}  ETA {eta:6.0f} s{bound}")
+                  f"{extra}  ETA {eta}{bound}")
 
     def _say(self, text: str) -> None:
         if self.progress and self.rank == 0:
