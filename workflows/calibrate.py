@@ -316,6 +316,14 @@ def ratio_trends(runs, d: float, target_w_d: float, target_h_d: float) -> dict:
     n = len(runs)
     while used and n <= len(used) + 1:      # keep one degree of freedom for the uncertainty
         unconstrained.append(used.pop())
+    # How far beyond the sampled range the target lies, per variable (1 = inside it).
+    factors = {}
+    for key, (x, xt) in regressors.items():
+        lo, hi = float(np.exp(x.min())), float(np.exp(x.max()))
+        t = math.exp(xt)
+        factors[key.replace("ln_", "")] = t / hi if t > hi else (lo / t if t < lo else 1.0)
+    out["extrapolation_factor"] = factors
+    far = {k: f for k, f in factors.items() if f > 1.5 and f"ln_{k}" in used}
     for r in ("r_h", "r_U", "r_C"):
         y = _col(runs, r)
         X = np.column_stack([np.ones(n)] + [regressors[k][0] for k in used])
@@ -329,14 +337,21 @@ def ratio_trends(runs, d: float, target_w_d: float, target_h_d: float) -> dict:
             se = math.sqrt(se_par ** 2 + fit["rms_residual"] ** 2)
             entry["extrapolation"] = {"value": val, "stderr": se, "stderr_parameters": se_par,
                                       "constrained": not unconstrained,
-                                      "note": ("in range of the campaign's trend" if not unconstrained else
-                                               "not constrained: the campaign did not vary "
-                                               + ", ".join(k.replace("ln_", "") for k in unconstrained)
-                                               + "; the value assumes no dependence on it")}
+                                      "note": _ratio_note(unconstrained, far)}
         else:
             entry["extrapolation"] = {"value": None, "stderr": None, "constrained": False, "note": fit["reason"]}
         out[r] = entry
     return out
+
+
+def _ratio_note(unconstrained, far) -> str:
+    if unconstrained:
+        return ("not constrained: the campaign did not vary " + ", ".join(k.replace("ln_", "") for k in unconstrained)
+                + "; the value assumes no dependence on it")
+    if far:
+        return ("extrapolated " + ", ".join(f"{f:.1f}x beyond the sampled {k}" for k, f in far.items())
+                + ": the log-linear trend is an assumption that far out; the stderr covers only the fit")
+    return "within the campaign's range"
 
 
 def _clean(obj):
@@ -409,9 +424,8 @@ def summary_lines(closure: dict) -> list[str]:
             txt += f", at target {ex['value']:.3g} +- {ex['stderr']:.2g}" + ("" if ex["constrained"] else " (!)")
         parts.append(txt)
     lines.append(f"ratios, target W/d = {tgt['width_over_d']:.0f}, h/d = {tgt['h_over_d']:.3g}: " + "; ".join(parts))
-    if any(not rt[r]["extrapolation"].get("constrained") for r in ("r_h", "r_U", "r_C")):
-        lines.append("(!) " + next(rt[r]["extrapolation"]["note"] for r in ("r_h", "r_U", "r_C")
-                                   if not rt[r]["extrapolation"].get("constrained")))
+    notes = {rt[r]["extrapolation"]["note"] for r in ("r_h", "r_U", "r_C")} - {"within the campaign's range"}
+    lines += [f"(!) {note}" for note in sorted(notes)]
     return lines
 
 

@@ -35,10 +35,12 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
     for png in ("calibration_fits.png", "calibration_parity.png", "calibration_ratios.png"):
         assert (out / "report" / "figures" / png).stat().st_size > 1000
     assert (out / "verification" / "report.md").exists()
-    # The report is a function of the files: rebuilt elsewhere it reads the same.
-    assert main(["report", str(out), "--out", str(tmp_path / "again")]) == 0
-    assert (tmp_path / "again" / "report.md").read_text().replace("again", "report") == \
-        text.replace("again", "report")
+    # The report is a function of the files: deleted and rebuilt, it reads the same.
+    import shutil
+    shutil.rmtree(out / "report")
+    assert main(["report", str(out)]) == 0
+    assert report.read_text() == text
+    assert (out / "report" / "figures" / "calibration_fits.png").exists()
     # A second demo resumes: every DEM job is skipped.
     assert main(["demo", "--quick", "--out", str(out)]) == 0
     assert "3 already finished, 0 to run" in capsys.readouterr().err
