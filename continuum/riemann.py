@@ -1,6 +1,7 @@
 """Path-conservative Riemann solvers in fluctuation form.
 
-Every solver has one signature, ``solver(model, ql, qr, p) -> (D-, D+, s)``:
+Every solver has one signature, ``solver(model, ql, qr, fl, fr, p) -> (D-, D+, s)``
+(fl, fr: the fluxes of the two states, which the scheme computes once per state):
 given the two states of an interface it returns the fluctuations D- (to the
 left cell) and D+ (to the right cell) with
 
@@ -53,9 +54,13 @@ def _along(ql, dq, s):
 @nb.njit(cache=True)
 def path_jump(model, ql, qr, p):
     """F(qr) - F(ql) + Gauss-Legendre integral of B(psi) dq: the 'A dq' of the segment."""
+    return path_jump_fluxes(model, ql, qr, mt.flux(model, ql, p), mt.flux(model, qr, p), p)
+
+
+@nb.njit(cache=True)
+def path_jump_fluxes(model, ql, qr, fl, fr, p):
+    """``path_jump`` with the end-point fluxes already known (the scheme reuses them)."""
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
-    fl = mt.flux(model, ql, p)
-    fr = mt.flux(model, qr, p)
     a0 = fr[0] - fl[0]
     a1 = fr[1] - fl[1]
     a2 = fr[2] - fl[2]
@@ -69,8 +74,8 @@ def path_jump(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
-def _rusanov(model, ql, qr, p):
-    a = path_jump(model, ql, qr, p)
+def _rusanov(model, ql, qr, fl, fr, p):
+    a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
     s = max(abs(sl), abs(sr))
     j = mt.dissipation_jump(model, ql, qr, p)
@@ -80,8 +85,8 @@ def _rusanov(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
-def _osher(model, ql, qr, p):
-    a = path_jump(model, ql, qr, p)
+def _osher(model, ql, qr, fl, fr, p):
+    a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     m0 = m1 = m2 = 0.0
     for j in range(3):
@@ -97,8 +102,8 @@ def _osher(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
-def _hllem(model, ql, qr, p):
-    a = path_jump(model, ql, qr, p)
+def _hllem(model, ql, qr, fl, fr, p):
+    a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
     smax = max(abs(sl), abs(sr))
     sl = min(sl, 0.0)
@@ -134,10 +139,16 @@ def _hllem(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
+def fluctuations_fluxes(solver, model, ql, qr, fl, fr, p):
+    """(D-, D+, signal speed) for the interface (ql, qr) whose fluxes fl, fr are known."""
+    if solver == RUSANOV:
+        return _rusanov(model, ql, qr, fl, fr, p)
+    if solver == OSHER:
+        return _osher(model, ql, qr, fl, fr, p)
+    return _hllem(model, ql, qr, fl, fr, p)
+
+
+@nb.njit(cache=True)
 def fluctuations(solver, model, ql, qr, p):
     """(D-, D+, signal speed) for the interface (ql, qr) with the solver of that id."""
-    if solver == RUSANOV:
-        return _rusanov(model, ql, qr, p)
-    if solver == OSHER:
-        return _osher(model, ql, qr, p)
-    return _hllem(model, ql, qr, p)
+    return fluctuations_fluxes(solver, model, ql, qr, mt.flux(model, ql, p), mt.flux(model, qr, p), p)

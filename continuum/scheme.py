@@ -22,7 +22,7 @@ import numba as nb
 
 from continuum import model_table as mt
 from continuum.reconstruction import limited_slope
-from continuum.riemann import fluctuations, path_jump
+from continuum.riemann import fluctuations_fluxes, path_jump, path_jump_fluxes
 
 N_GHOST = 2
 
@@ -148,13 +148,17 @@ def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flu
         qr_prev = _load(q, ng - 1)
         ql_next = _load(q, ng)
         qr_next = ql_next
-    dm, dp_prev, smax = fluctuations(solver, model, qr_prev, ql_next, p)
-    f = mt.flux(model, qr_prev, p)
+    f_prev = mt.flux(model, qr_prev, p)
+    f_next = mt.flux(model, ql_next, p)
+    dm, dp_prev, smax = fluctuations_fluxes(solver, model, qr_prev, ql_next, f_prev, f_next, p)
     for k in range(3):
-        boundary_flux[0, k] = f[k] + dm[k]
+        boundary_flux[0, k] = f_prev[k] + dm[k]
     removed = 0.0
     s_new = 0.0
     bad = -1
+    # Each state's flux is computed once: f_l / f_r are the fluxes of cell i's
+    # faces, f_next that of the left face of cell i + 1.
+    f_l = f_next
     for i in range(ng, ng + n):
         q0 = _load(q, i)
         ql_i = ql_next
@@ -163,14 +167,17 @@ def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flu
             wd = mt.to_reconstruction(model, _load(q, i + 2), p)
             ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p, half)
             wb, wc = wc, wd
+            f_r = mt.flux(model, qr_i, p)
         else:
             ql_next = _load(q, i + 1)
             qr_next = ql_next
-        dm, dp, s = fluctuations(solver, model, qr_i, ql_next, p)
+            f_r = f_l
+        f_next = mt.flux(model, ql_next, p)
+        dm, dp, s = fluctuations_fluxes(solver, model, qr_i, ql_next, f_r, f_next, p)
         if s > smax:
             smax = s
         if second:
-            a = path_jump(model, ql_i, qr_i, p)
+            a = path_jump_fluxes(model, ql_i, qr_i, f_l, f_r, p)
             qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
                   q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
                   q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
@@ -190,9 +197,9 @@ def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flu
                 if a_new > s_new:
                     s_new = a_new
         dp_prev = dp
-    f = mt.flux(model, qr_i, p)
+        f_l = f_next
     for k in range(3):
-        boundary_flux[1, k] = f[k] + dm[k]
+        boundary_flux[1, k] = f_r[k] + dm[k]
     return smax, s_new, bad, removed
 
 

@@ -90,10 +90,9 @@ def signal_speeds(ql, qr, p):
         return ur - 2.0 * cr, ur + cr
     if hr <= h_dry:
         return ul - cl, ul + 2.0 * cl
-    sl = math.sqrt(hl)
-    sr = math.sqrt(hr)
-    u_roe = (sl * ul + sr * ur) / (sl + sr)
-    c_roe = math.sqrt(0.5 * g * (hl + hr))
+    # Roe averages; sqrt(h) is c / sqrt(g), and sqrt(g) cancels in u_roe.
+    u_roe = (cl * ul + cr * ur) / (cl + cr)
+    c_roe = math.sqrt(0.5 * (cl * cl + cr * cr))
     return min(ul - cl, u_roe - c_roe), max(ur + cr, u_roe + c_roe)
 
 
