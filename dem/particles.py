@@ -425,31 +425,38 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
     n_atoms = None
     with open(path, "rb") as fh:
         line = fh.readline()
-        if not line.startswith(b"ITEM: TIMESTEP"):
-            raise ParticleDataError(f"{path}: not a LAMMPS dump (first line is not 'ITEM: TIMESTEP')")
+        if not line.startswith(b"ITEM:"):
+            raise ParticleDataError(f"{path}: not a LAMMPS dump (first line is not an 'ITEM:' header)")
         while line:
-            if not line.startswith(b"ITEM: TIMESTEP"):
-                raise ParticleDataError(f"{path}: malformed dump near frame {len(offsets)}: {line[:40]!r}")
-            step_line = fh.readline()
-            try:
-                steps.append(int(step_line.split()[0]))
-            except (ValueError, IndexError):
-                raise ParticleDataError(f"{path}: frame {len(offsets)} has no valid step number") from None
+            # A frame's header items come in LAMMPS's order, which depends on dump_modify:
+            # UNITS and TIME (if asked for) precede TIMESTEP; then NUMBER OF ATOMS, BOX BOUNDS, ATOMS.
+            step = None
             time_value = np.nan
-            line = fh.readline()
-            if line.startswith(b"ITEM: TIME"):
-                time_value = float(fh.readline())
+            n = None
+            box = None
+            while line and not line.startswith(b"ITEM: ATOMS"):
+                if line.startswith(b"ITEM: TIMESTEP"):
+                    try:
+                        step = int(fh.readline().split()[0])
+                    except (ValueError, IndexError):
+                        raise ParticleDataError(f"{path}: frame {len(offsets)} has no valid step number") from None
+                elif line.startswith(b"ITEM: TIME"):
+                    time_value = float(fh.readline())
+                elif line.startswith(b"ITEM: UNITS"):
+                    fh.readline()
+                elif line.startswith(b"ITEM: NUMBER OF ATOMS"):
+                    n = int(fh.readline())
+                elif line.startswith(b"ITEM: BOX BOUNDS"):
+                    box = [[float(v) for v in fh.readline().split()[:2]] for _ in range(3)]
+                else:
+                    raise ParticleDataError(f"{path}: malformed dump near frame {len(offsets)}: {line[:40]!r}")
                 line = fh.readline()
-            if not line.startswith(b"ITEM: NUMBER OF ATOMS"):
-                raise ParticleDataError(f"{path}: frame {len(offsets)} lacks 'ITEM: NUMBER OF ATOMS'")
-            n = int(fh.readline())
-            line = fh.readline()
-            if not line.startswith(b"ITEM: BOX BOUNDS"):
-                raise ParticleDataError(f"{path}: frame {len(offsets)} lacks 'ITEM: BOX BOUNDS'")
-            box = [[float(v) for v in fh.readline().split()[:2]] for _ in range(3)]
-            line = fh.readline()
-            if not line.startswith(b"ITEM: ATOMS"):
-                raise ParticleDataError(f"{path}: frame {len(offsets)} lacks 'ITEM: ATOMS'")
+            if not line:
+                raise ParticleDataError(f"{path}: frame {len(offsets)} is truncated (no 'ITEM: ATOMS')")
+            for item, value in (("TIMESTEP", step), ("NUMBER OF ATOMS", n), ("BOX BOUNDS", box)):
+                if value is None:
+                    raise ParticleDataError(f"{path}: frame {len(offsets)} lacks 'ITEM: {item}'")
+            steps.append(step)
             cols = tuple(line.decode().split()[2:])
             if columns is None:
                 columns, n_atoms = cols, n
@@ -514,7 +521,7 @@ def write_lammps_dump(path, frames: ParticleFrames, *, start=0, stop=None, strid
                 b = box if box is not None else np.stack(
                     [fr.position.min(axis=0) - frames.radius.max(), fr.position.max(axis=0) + frames.radius.max()],
                     axis=1)
-                fh.write(f"ITEM: TIMESTEP\n{fr.step}\n" + (f"ITEM: TIME\n{float(fr.time)!r}\n" if with_time else "")
+                fh.write((f"ITEM: TIME\n{float(fr.time)!r}\n" if with_time else "") + f"ITEM: TIMESTEP\n{fr.step}\n"
                          + f"ITEM: NUMBER OF ATOMS\n{frames.n_particles}\n"
                          "ITEM: BOX BOUNDS ff pp ff\n")
                 for k in range(3):

@@ -151,3 +151,21 @@ def test_lammps_dump_scaled_coordinates_and_stress_columns(tmp_path):
     (f,) = list(d.iter_frames())
     np.testing.assert_allclose(f.position, [[0.5, 1.0, 0.25], [1.0, 2.0, 0.5]])
     np.testing.assert_allclose(f.stress[1], [1, 2, 3, 4, 5, 6])
+
+
+def test_dump_with_time_item_before_timestep_is_read(tmp_path):
+    """LAMMPS writes ``ITEM: TIME`` before ``ITEM: TIMESTEP`` under ``dump_modify time yes``."""
+    from dem.particles import read_lammps_dump
+
+    header = "ITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\nITEM: ATOMS id type x y z vx vy vz radius\n"
+    rows = "2 1 0.4 0.5 0.6 0 0 0 0.01\n1 1 0.1 0.2 0.3 1 0 0 0.01\n"
+    text = "".join(f"ITEM: TIME\n{t}\nITEM: TIMESTEP\n{s}\nITEM: NUMBER OF ATOMS\n2\n{header}{rows}"
+                   for t, s in ((0.001, 100), (0.002, 200)))
+    path = tmp_path / "timed.dump"
+    path.write_text(text)
+    frames = read_lammps_dump(path)
+    assert list(frames.times) == [0.001, 0.002]
+    assert list(frames.steps) == [100, 200]
+    first = next(iter(frames.iter_frames()))
+    assert list(frames.ids) == [1, 2]
+    assert first.velocity[0, 0] == 1.0
