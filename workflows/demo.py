@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -28,7 +29,10 @@ ROOT = Path(__file__).resolve().parent.parent
 CAMPAIGNS = ROOT / "campaigns"
 CASES = ROOT / "cases"
 # The thesis's two continuum tests (7.4.1, 7.4.2), as the granular model's cases will name them.
-GRANULAR_CASES = ("granular_dam_break", "granular_perturbed_uniform")
+GRANULAR_CASES = ("granular_dam_break", "granular_uniform")
+CASE_BUDGET = 300.0          # s of wall time per continuum case (full demo)
+QUICK_CASE_BUDGET = 90.0     # s (quick demo)
+QUICK_T_END = 0.25           # s of simulated time, the quick demo's cap
 
 
 def _log_default(message: str) -> None:
@@ -67,15 +71,59 @@ def granular_cases() -> list[Path]:
     return found or sorted(CASES.glob("granular_*.toml"))
 
 
-def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], None]) -> dict:
-    """The thesis's granular tests with the calibrated closure; the shallow-water dam break until they exist."""
-    from workflows.cli import main as granflow
+def case_diameter(case_toml: Path) -> tuple[float, str] | None:
+    """The grain diameter a continuum case declares (inline ``[closure] d`` or ``[parameters] d``), if any."""
+    import tomllib
 
+    data = tomllib.loads(Path(case_toml).read_text())
+    for table in ("closure", "parameters"):
+        value = (data.get(table) or {}).get("d")
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value), f"{table}.d"
+    return None
+
+
+def check_closure_matches_case(closure_json: Path, case_toml: Path, rtol: float = 1e-6) -> None:
+    """Refuse a closure calibrated for other grains than the case declares (one-line ValueError)."""
+    values = json.loads(Path(closure_json).read_text()).get("values", {})
+    declared = case_diameter(case_toml)
+    if declared is None or "d" not in values:
+        return
+    d_case, where = declared
+    d_closure = float(values["d"])
+    if abs(d_closure - d_case) > rtol * max(abs(d_case), abs(d_closure)):
+        raise ValueError(f"{Path(closure_json).name} was calibrated for grains of d = {d_closure:g} m but the case "
+                         f"{Path(case_toml).name} declares {where} = {d_case:g} m: calibrate with runs of the "
+                         "case's grains, or remove d from the case")
+
+
+def _quick_case(case: Path, dest: Path, t_end: float) -> Path:
+    """A copy of ``case`` with its end time capped at ``t_end`` (the quick demo's size)."""
+    import re
+
+    text = case.read_text()
+    m = re.search(r"^t_end\s*=\s*([0-9.eE+-]+)", text, flags=re.M)
+    if m and float(m.group(1)) > t_end:
+        text = text[:m.start(1)] + repr(t_end) + text[m.end(1):]
+    dest.mkdir(parents=True, exist_ok=True)
+    out = dest / "case.toml"
+    out.write_text(text)
+    return out
+
+
+def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], None]) -> tuple[dict, list]:
+    """The thesis's granular tests with the calibrated closure; the shallow-water dam break until they exist.
+
+    Each case runs as ``granflow continuum run CASE --closure closure.json`` in a child process with a
+    wall-clock budget, so a model that stalls on a closure cannot hang the demo: a run that fails or
+    overruns is recorded (continuum/NOTE.md, the report) and the demo fails at the end.
+    """
     out.mkdir(parents=True, exist_ok=True)
-    times = {}
+    times, failures = {}, []
     ok, why = granular_model_available()
     cases = granular_cases() if ok else []
     note = out / "NOTE.md"
+    note.unlink(missing_ok=True)
     if not cases:
         reason = why or "no cases/granular_*.toml yet"
         log(f"granular continuum model not available ({reason}): running the shallow-water dam break instead")
@@ -85,23 +133,50 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
         cases = [CASES / "dam_break_dry.toml"]
         with_closure = False
     else:
-        note.unlink(missing_ok=True)
         with_closure = True
+    budget = QUICK_CASE_BUDGET if quick else CASE_BUDGET
     for case in cases:
         dest = out / case.stem
         if (dest / "solution.h5").exists():
             log(f"continuum {case.stem}: solution exists, skipped")
             continue
-        log(f"continuum {case.stem}" + (f" with {closure.name}" if with_closure else ""))
-        t0 = time.perf_counter()
-        argv = ["continuum", "run", str(case), "--out", str(dest), "--no-plots"]
         if with_closure:
-            argv += ["--closure", str(closure)]
-        code = granflow(argv)
-        if code != 0:
-            raise RuntimeError(f"continuum run of {case.name} failed (exit {code})")
-        times[f"continuum {case.stem}"] = time.perf_counter() - t0
-    return times
+            check_closure_matches_case(closure, case)
+        run_case = _quick_case(case, dest, QUICK_T_END) if quick else case
+        log(f"continuum {case.stem}" + (f" with {closure.name}" if with_closure else "")
+            + (f" (quick: t_end <= {QUICK_T_END} s)" if quick else "") + f", budget {budget:.0f} s")
+        argv = [sys.executable, "-m", "workflows.cli", "continuum", "run", str(Path(run_case).resolve()),
+                "--out", str(dest.resolve()), "--no-plots"] + \
+            (["--closure", str(Path(closure).resolve())] if with_closure else [])
+        t0 = time.perf_counter()
+        dest.mkdir(parents=True, exist_ok=True)
+        with (dest / "run.log").open("w") as fh:
+            try:
+                proc = subprocess.run(argv, stdout=fh, stderr=subprocess.STDOUT, timeout=budget, cwd=ROOT)
+                problem = None if proc.returncode == 0 else f"exit {proc.returncode}"
+            except subprocess.TimeoutExpired:
+                problem = f"did not finish within {budget:.0f} s of wall time"
+        elapsed = time.perf_counter() - t0
+        if problem:
+            last = [ln for ln in (dest / "run.log").read_text().splitlines() if ln.strip()][-1:] or [""]
+            failures.append(f"continuum run of {case.name} failed: {problem} ({last[0].strip()[:200]})")
+            log("  " + failures[-1])
+            with note.open("a") as fh:
+                fh.write(f"\n**FAILED:** {failures[-1]}; log in `{case.stem}/run.log`\n")
+            continue
+        summary = _json_tail((dest / "run.log").read_text())
+        log(f"  {case.stem}: {summary.get('steps')} steps, {summary.get('wall_time_s')} s solver wall time, "
+            f"conservation error {summary.get('conservation_error')}")
+        times[f"continuum {case.stem}"] = elapsed
+    return times, failures
+
+
+def _json_tail(text: str) -> dict:
+    start = text.rfind("\n{")
+    try:
+        return json.loads(text[start + 1:] if start >= 0 else text)
+    except ValueError:
+        return {}
 
 
 def run_demo(out: Path, quick: bool = False, workers: int = 2,
@@ -134,7 +209,8 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
         log("  " + line)
 
     t0 = time.perf_counter()
-    timing.update(run_continuum(closure_path, out / "continuum", quick, log))
+    times, failures = run_continuum(closure_path, out / "continuum", quick, log)
+    timing.update(times)
     timing["continuum runs"] = time.perf_counter() - t0
 
     log("verification suite" + (" (quick)" if quick else ""))
@@ -151,4 +227,6 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
     os.replace(tmp, out / "timing.json")
     report = write_report(out)
     log(f"report written in {time.perf_counter() - t0:.1f} s; total {time.perf_counter() - t_all:.0f} s")
+    if failures:
+        raise RuntimeError("; ".join(failures) + f" (report: {report})")
     return report

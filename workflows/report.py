@@ -165,7 +165,7 @@ def _f(x):
 
 # --------------------------------------------------------------------------- continuum figures
 
-def plot_solution(solution_h5: Path, out_png: Path) -> dict:
+def plot_solution(solution_h5: Path, out_png: Path, deposit_slope: bool = False) -> dict:
     """Snapshots of every field of a solution.h5 and its attributes (read with h5py only)."""
     import h5py
 
@@ -185,11 +185,31 @@ def plot_solution(solution_h5: Path, out_png: Path) -> dict:
     axes[-1, 0].set_xlabel("x (m)")
     fig.tight_layout()
     _save(fig, Path(out_png))
-    info = {"snapshots": int(len(t)), "t_end": float(t[-1]) if len(t) else None, "cells": int(len(x))}
-    for k in ("wall_time", "steps", "closure", "conservation_error", "scheme", "cells"):
+    info = {"snapshots": int(len(t)), "t_end (s)": round(float(t[-1]), 4) if len(t) else None, "cells": int(len(x))}
+    for k in ("scheme", "steps", "rejected_steps", "wall_time_s", "conservation_error", "removed_volume"):
         if k in attrs:
             val = attrs[k]
-            info[k] = val.item() if hasattr(val, "item") else val
+            val = val.item() if hasattr(val, "item") else val
+            info[k] = f"{float(val):.4g}" if k in ("wall_time_s", "removed_volume") else val
+    surface = fields.get("eta", fields.get("b"))
+    if deposit_slope and surface is not None and len(x) > 1:
+        # Mean slope of the final surface between 5 % and 95 % of its drop (a dam break's deposit).
+        eta = surface[-1]
+        hi, lo = float(eta.max()), float(eta.min())
+        if hi - lo > 0:
+            i1 = int(np.argmax(eta < hi - 0.05 * (hi - lo)))
+            i2 = len(eta) - 1 - int(np.argmax(eta[::-1] > lo + 0.05 * (hi - lo)))
+            if i2 > i1:
+                info["final surface slope (deg, 5-95 % of the drop)"] = \
+                    f"{math.degrees(math.atan(0.9 * (hi - lo) / abs(x[i2] - x[i1]))):.3g}"
+    try:
+        closure = json.loads(attrs.get("case", "{}")).get("closure") or {}
+    except (TypeError, ValueError):
+        closure = {}
+    if closure:
+        vals = closure.get("values", {})
+        info["closure"] = f"{closure.get('source', '?')} (E1 {vals.get('e1', float('nan')):.3g}, " \
+                          f"C* {vals.get('c_star', float('nan')):.3g}, phi {vals.get('phi', float('nan')):.3g} deg)"
     return info
 
 
@@ -339,7 +359,7 @@ def _continuum_section(cont: Path, fig_dir: Path, out: Path) -> list[str]:
     for sol in sorted(cont.glob("*/solution.h5")):
         case = sol.parent.name
         png = fig_dir / f"continuum_{case}.png"
-        info = plot_solution(sol, png)
+        info = plot_solution(sol, png, deposit_slope="dam_break" in case)
         md += [f"### {case}", "", "| " + " | ".join(info) + " |", "|" + "---|" * len(info),
                "| " + " | ".join(str(v) for v in info.values()) + " |", "", f"![{case}]({_rel(png, out)})", ""]
     note = cont / "NOTE.md"

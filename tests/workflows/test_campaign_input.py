@@ -49,3 +49,18 @@ def test_bad_executor_and_missing_campaign_dir(tmp_path, capsys):
     assert "no such folder" in capsys.readouterr().err
     assert main(["calibrate", str(tmp_path)]) == 2
     assert "not a campaign folder" in capsys.readouterr().err
+
+
+def test_closure_for_other_grains_than_the_case_is_refused(tmp_path):
+    from continuum.closures import Closure
+    from workflows.demo import check_closure_matches_case
+
+    closure = Closure(d=7.5e-4).write_json(tmp_path / "closure.json")     # the continuum side's own writer
+    case = tmp_path / "case.toml"
+    case.write_text('model = "granular"\n[closure]\nd = 1.0e-3\n')
+    with pytest.raises(ValueError) as err:
+        check_closure_matches_case(closure, case)
+    msg = str(err.value)
+    assert "\n" not in msg and "d = 0.00075 m" in msg and "closure.d = 0.001 m" in msg
+    case.write_text('model = "granular"\n[closure]\nd = 7.5e-4\n')
+    check_closure_matches_case(closure, case)                              # same grains: accepted
