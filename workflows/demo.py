@@ -9,7 +9,9 @@
     OUT/timing.json      wall time of every stage
     OUT/report/report.md the combined report (``granflow report OUT`` rebuilds it from the files)
 
-Every stage resumes from its products: a second call skips finished DEM jobs.
+Every stage resumes from its products: a second call skips finished DEM jobs and continuum
+runs whose solution.h5 exists. Continuum cases run in a child process with a wall-clock budget
+(see docs/workflows.md, "Continuum hand-off in the demo").
 The quick demo runs a three-slope campaign of the tiny test chute (a few hundred
 grains, seconds of LAMMPS per job) that is too short for a tested steady state:
 it samples the runs regardless and calibrates with ``include_unsteady``, so its
@@ -31,8 +33,8 @@ CASES = ROOT / "cases"
 # The thesis's two continuum tests (7.4.1, 7.4.2), as the granular model's cases will name them.
 GRANULAR_CASES = ("granular_dam_break", "granular_uniform")
 CASE_BUDGET = 300.0          # s of wall time per continuum case (full demo)
-QUICK_CASE_BUDGET = 90.0     # s (quick demo)
-QUICK_T_END = 0.25           # s of simulated time, the quick demo's cap
+QUICK_CASE_BUDGET = 60.0     # s (quick demo; an overrun is reported, not fatal)
+QUICK_T_END = 0.1            # s of simulated time (one forcing period), the quick demo's cap
 
 
 def _log_default(message: str) -> None:
@@ -97,14 +99,56 @@ def check_closure_matches_case(closure_json: Path, case_toml: Path, rtol: float 
                          "case's grains, or remove d from the case")
 
 
-def _quick_case(case: Path, dest: Path, t_end: float) -> Path:
-    """A copy of ``case`` with its end time capped at ``t_end`` (the quick demo's size)."""
+def _uniform_inflow_states(case_data: dict, closure_json: Path) -> dict | None:
+    """Ghost states (Q1, Q2, Q3) of a uniform-flow case's inflow boundaries under ``closure_json``.
+
+    The shipped periodic-inflow case holds the uniform flow extended half a cell beyond each end,
+    computed for the default closure; a calibrated closure changes C and the bed slope, so the
+    demo recomputes them (Q1 = C h + C* z_b, Q2 = h + z_b, Q3 = alpha C h U).
+    """
+    import math
+
+    import numpy as np
+
+    from continuum.closures import Closure
+
+    init, grid, bnd = case_data.get("initial", {}), case_data.get("grid", {}), case_data.get("boundary", {})
+    if init.get("kind") != "uniform" or not any(isinstance(v, dict) for v in bnd.values()):
+        return None
+    cl = Closure.from_json(closure_json)
+    h, u = float(init.get("h", 0.05)), float(init.get("U", 0.5))
+    z0, x_ref = float(init.get("z_b0", 0.0)), float(init.get("x_ref", grid["x_min"]))
+    dx = (grid["x_max"] - grid["x_min"]) / grid["cells"]
+    c = float(cl.concentration(np.array([h]), np.array([u]))[0])
+    out = {}
+    for side, x in (("left", grid["x_min"] - 0.5 * dx), ("right", grid["x_max"] + 0.5 * dx)):
+        zb = z0 - math.sin(math.radians(cl.phi)) * (x - x_ref)
+        out[side] = (c * h + cl.c_star * zb, h + zb, cl.alpha_cu * c * h * u)
+    return out
+
+
+def _prepare_case(case: Path, dest: Path, closure: Path | None, t_end: float | None) -> Path:
+    """A copy of ``case`` in ``dest``: inflow ghost states consistent with ``closure``, end time capped."""
     import re
+    import tomllib
 
     text = case.read_text()
-    m = re.search(r"^t_end\s*=\s*([0-9.eE+-]+)", text, flags=re.M)
-    if m and float(m.group(1)) > t_end:
-        text = text[:m.start(1)] + repr(t_end) + text[m.end(1):]
+    if t_end is not None:
+        m = re.search(r"^t_end\s*=\s*([0-9.eE+-]+)", text, flags=re.M)
+        if m and float(m.group(1)) > t_end:
+            text = text[:m.start(1)] + repr(t_end) + text[m.end(1):]
+    states = _uniform_inflow_states(tomllib.loads(text), closure) if closure else None
+    if states:
+        lines = text.splitlines()
+        for i, line in enumerate(lines):
+            for side, (q1, q2, q3) in states.items():
+                if re.match(rf"^{side}\s*=\s*\{{", line):
+                    line = re.sub(r"Q1 = [0-9.eE+-]+", f"Q1 = {q1!r}", line)
+                    line = re.sub(r"Q2 = [0-9.eE+-]+", f"Q2 = {q2!r}", line)
+                    line = re.sub(r"Q3 = [0-9.eE+-]+", f"Q3 = {q3!r}", line)
+                    line = re.sub(r"mean = [0-9.eE+-]+", f"mean = {q3!r}", line)
+                    lines[i] = line
+        text = "\n".join(lines) + "\n"
     dest.mkdir(parents=True, exist_ok=True)
     out = dest / "case.toml"
     out.write_text(text)
@@ -142,7 +186,7 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
             continue
         if with_closure:
             check_closure_matches_case(closure, case)
-        run_case = _quick_case(case, dest, QUICK_T_END) if quick else case
+        run_case = _prepare_case(case, dest, closure if with_closure else None, QUICK_T_END if quick else None)
         log(f"continuum {case.stem}" + (f" with {closure.name}" if with_closure else "")
             + (f" (quick: t_end <= {QUICK_T_END} s)" if quick else "") + f", budget {budget:.0f} s")
         argv = [sys.executable, "-m", "workflows.cli", "continuum", "run", str(Path(run_case).resolve()),
@@ -156,6 +200,13 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
                 problem = None if proc.returncode == 0 else f"exit {proc.returncode}"
             except subprocess.TimeoutExpired:
                 problem = f"did not finish within {budget:.0f} s of wall time"
+                if quick:
+                    # The quick demo is a smoke test of the pipeline: an overrun is reported, not fatal.
+                    log(f"  WARNING: {case.stem} {problem} (quick budget); recorded in the report")
+                    with note.open("a") as fh:
+                        fh.write(f"\n**Not finished:** {case.stem} {problem} (the quick demo's budget); "
+                                 f"log in `{case.stem}/run.log`\n")
+                    continue
         elapsed = time.perf_counter() - t0
         if problem:
             last = [ln for ln in (dest / "run.log").read_text().splitlines() if ln.strip()][-1:] or [""]
