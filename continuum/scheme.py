@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 import numba as nb
+from numba import literally
 
 from continuum import model_table as mt
 from continuum.reconstruction import limited_slope
@@ -86,9 +87,24 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
                     q[ir, k] = value_right[k]
 
 
+# The Python-facing kernels below branch once on the model id and call their
+# worker with the id as a compile-time constant (numba ``literally``): each
+# model then gets its own machine code, and one model's kernels never bloat
+# another's loop (with the granular model in the table, an unspecialised step
+# ran shallow water at half speed). One line per registered model id.
+
+
 @nb.njit(cache=True)
 def max_speed(model, q, p, ng):
     """Largest |eigenvalue| over the interior cells (for choosing dt)."""
+    if model == 0:
+        return _max_speed(0, q, p, ng)
+    return _max_speed(1, q, p, ng)
+
+
+@nb.njit(cache=True)
+def _max_speed(model, q, p, ng):
+    literally(model)
     s = 0.0
     for i in range(ng, q.shape[0] - ng):
         a = mt.max_abs_speed(model, _load(q, i), p)
@@ -118,6 +134,14 @@ def _faces(model, limiter, wm, w0, wp, q0, p, half):
 
 @nb.njit(cache=True)
 def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux):
+    """See ``_advance``; specialised on the model id."""
+    if model == 0:
+        return _advance(0, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux)
+    return _advance(1, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux)
+
+
+@nb.njit(cache=True)
+def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux):
     """One step from q (ghosts filled) into q_new (interior cells), in one pass.
 
     The second-order face states are computed on the fly from a sliding window
@@ -132,6 +156,7 @@ def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flu
     the left and right boundary faces (meaningful for the conservative
     components), so that a run can close its conservation budget.
     """
+    literally(model)
     n = q.shape[0] - 2 * ng
     r = dt / dx
     half = 0.5 * r
