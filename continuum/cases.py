@@ -28,7 +28,7 @@ from continuum.scheme import INFLOW, PERIODIC, TRANSMISSIVE, WALL
 BOUNDARY_KINDS = {"transmissive": TRANSMISSIVE, "wall": WALL, "periodic": PERIODIC, "inflow": INFLOW}
 PRECISIONS = {"float64": np.float64, "float32": np.float32}
 
-_TOP_KEYS = {"model", "name", "grid", "initial", "numerics", "boundary", "run", "parameters"}
+_TOP_KEYS = {"model", "name", "grid", "initial", "numerics", "boundary", "run", "parameters", "closure"}
 _SECTION_KEYS = {
     "grid": {"x_min", "x_max", "cells"},
     "numerics": {"solver", "order", "cfl", "cfl_max", "limiter", "precision"},
@@ -149,6 +149,8 @@ class Case:
     parameters: Mapping[str, float] = field(default_factory=dict)
     name: str = "case"
     source: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    # granular model: the inline [closure] table, or {"file": "closure.json"}; empty = defaults
+    closure_table: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
         spec = self.spec
@@ -168,6 +170,11 @@ class Case:
         for key, value in self.parameters.items():
             if key not in spec.defaults:
                 raise _unknown("parameters.", key, spec.defaults)
+        if self.closure_table and not spec.uses_closure:
+            raise CaseError(f"[closure] is only used by models with a closure, not by {spec.name}")
+        if spec.uses_closure:
+            from continuum.models import _gr_check_params
+            _gr_check_params(self.parameter_values)
         kinds = INITIAL_KINDS.get(self.model, {})
         if self.initial.get("kind") not in kinds:
             raise CaseError(
@@ -183,9 +190,33 @@ class Case:
         return get_model(self.model)
 
     @property
+    def closure(self):
+        """The continuum.closures.Closure of a granular case (None for models without one)."""
+        if not self.spec.uses_closure:
+            return None
+        from continuum.closures import Closure
+
+        table = dict(self.closure_table)
+        if "file" in table:
+            if len(table) > 1:
+                other = sorted(k for k in table if k != "file")[0]
+                raise CaseError(f"closure.{other}: give either closure.file or inline values, not both")
+            return Closure.from_json(table["file"])
+        return Closure.from_mapping(table, source="inline [closure] table" if table else
+                                    "defaults (thesis values, see continuum/closures.py)")
+
+    def with_closure(self, path) -> "Case":
+        """The same case with its closure read from a closure.json file (``--closure``)."""
+        import dataclasses
+
+        return dataclasses.replace(self, closure_table={"file": str(path)})
+
+    @property
     def parameter_values(self) -> dict:
         values = dict(self.spec.defaults)
         values.update(self.parameters)
+        if self.spec.uses_closure:
+            values.update(self.closure.values())
         return values
 
     def initial_primitive(self) -> dict:
@@ -193,9 +224,11 @@ class Case:
         return fn(self.grid.centres, self.initial, self.parameter_values)
 
     def to_dict(self) -> dict:
-        if self.source:
-            return dict(self.source)
-        return {"model": self.model, "name": self.name}
+        out = dict(self.source) if self.source else {"model": self.model, "name": self.name}
+        if self.spec.uses_closure:
+            cl = self.closure
+            out["closure"] = {**cl.to_json_dict(), "source": cl.source}
+        return out
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True, default=str)
@@ -211,6 +244,9 @@ class Case:
         except tomllib.TOMLDecodeError as exc:
             raise CaseError(f"case file {str(path)!r} is not valid TOML: {exc}") from None
         data.setdefault("name", path.stem)
+        cl = data.get("closure")
+        if isinstance(cl, dict) and isinstance(cl.get("file"), str) and not Path(cl["file"]).is_absolute():
+            cl["file"] = str(path.parent / cl["file"])   # relative to the case file
         return cls.from_dict(data)
 
     @classmethod
@@ -257,7 +293,14 @@ class Case:
                         for k in data.get("parameters", {})},
             name=str(data.get("name", "case")),
             source=json.loads(json.dumps(data, default=str)),
+            closure_table=_closure_table(data.get("closure", {})),
         )
+
+
+def _closure_table(value: Any) -> dict:
+    if not isinstance(value, Mapping):
+        raise CaseError(f"closure = {value!r} must be a table (inline values or file = 'closure.json')")
+    return dict(value)
 
 
 def _boundary(value: Any, side: str) -> Boundary:

@@ -14,6 +14,8 @@ def register(subparsers) -> None:
     run.add_argument("case", type=Path, help="case TOML file")
     run.add_argument("--out", type=Path, required=True, help="output folder")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    run.add_argument("--closure", type=Path, default=None,
+                     help="closure.json for the granular model (overrides the case's [closure] table)")
     run.set_defaults(handler=_run)
 
     verify = group.add_parser("verify", help="run the verification suite and write its report")
@@ -21,12 +23,24 @@ def register(subparsers) -> None:
     verify.add_argument("--quick", action="store_true", help="coarser grids (about a minute)")
     verify.set_defaults(handler=_verify)
 
+    eigen = group.add_parser("eigen", help="eigenvalues of the granular model over Fr and d/h; "
+                                           "where strict hyperbolicity is lost")
+    eigen.add_argument("--out", type=Path, required=True, help="output folder for eigen.md, eigen.csv, PNG")
+    eigen.add_argument("--closure", type=Path, default=None, help="closure.json (default: the thesis values)")
+    eigen.set_defaults(handler=_eigen)
+
 
 def _run(args) -> int:
     from continuum.cases import Case
     from continuum.solver import Progress, solve
 
     case = Case.from_toml(args.case)            # validates everything before any work
+    if getattr(args, "closure", None) is not None:
+        if not case.spec.uses_closure:
+            from continuum.errors import CaseError
+            raise CaseError(f"--closure is only used by the granular model, not by {case.model}")
+        case = case.with_closure(args.closure)
+        case.initial_primitive()                 # the closure's values validate the initial state
     print(f"granflow: {case.name}: {case.model}, {case.grid.cells} cells, {case.numerics.solver} "
           f"order {case.numerics.order}, t_end = {case.t_end} s", file=sys.stderr)
     solution = solve(case, progress=Progress())
@@ -48,4 +62,16 @@ def _verify(args) -> int:
     results = run_verification(quick=args.quick, progress=lambda m: print(m, file=sys.stderr, flush=True))
     report = write_report(results, args.out)
     print(f"granflow: verification report written to {report}")
+    return 0
+
+
+def _eigen(args) -> int:
+    from continuum.closures import Closure
+    from continuum.eigen import eigen_map, summary, write_eigen_report
+
+    closure = Closure.from_json(args.closure) if args.closure is not None else Closure()
+    table = eigen_map(closure)
+    report = write_eigen_report(table, args.out, closure)
+    print(summary(table))
+    print(f"granflow: eigenvalue report written to {report}")
     return 0

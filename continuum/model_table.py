@@ -19,9 +19,11 @@ from __future__ import annotations
 
 import numba as nb
 
+from continuum import granular as gr
 from continuum import shallow_water as sw
 
 SHALLOW_WATER = 0
+GRANULAR = 1
 N_VARS = 3  # every registered model has three conserved components
 _ZERO = (0.0, 0.0, 0.0)
 
@@ -30,6 +32,8 @@ _ZERO = (0.0, 0.0, 0.0)
 def flux(model, q, p):
     if model == SHALLOW_WATER:
         return sw.flux(q, p)
+    if model == GRANULAR:
+        return gr.flux(q, p)
     return _ZERO
 
 
@@ -37,6 +41,8 @@ def flux(model, q, p):
 def ncp(model, q, dq, p):
     if model == SHALLOW_WATER:
         return sw.ncp(q, dq, p)
+    if model == GRANULAR:
+        return gr.ncp(q, dq, p)
     return _ZERO
 
 
@@ -44,12 +50,16 @@ def ncp(model, q, dq, p):
 def jacobian(model, q, p, a):
     if model == SHALLOW_WATER:
         sw.jacobian(q, p, a)
+    if model == GRANULAR:
+        gr.jacobian(q, p, a)
 
 
 @nb.njit(cache=True)
 def eigenvalues(model, q, p):
     if model == SHALLOW_WATER:
         return sw.eigenvalues(q, p)
+    if model == GRANULAR:
+        return gr.eigenvalues(q, p)
     return _ZERO
 
 
@@ -57,6 +67,8 @@ def eigenvalues(model, q, p):
 def max_abs_speed(model, q, p):
     if model == SHALLOW_WATER:
         return sw.max_abs_speed(q, p)
+    if model == GRANULAR:
+        return gr.max_abs_speed(q, p)
     return 0.0
 
 
@@ -64,6 +76,8 @@ def max_abs_speed(model, q, p):
 def signal_speeds(model, ql, qr, p):
     if model == SHALLOW_WATER:
         return sw.signal_speeds(ql, qr, p)
+    if model == GRANULAR:
+        return gr.signal_speeds(ql, qr, p)
     return 0.0, 0.0
 
 
@@ -71,6 +85,8 @@ def signal_speeds(model, ql, qr, p):
 def abs_matrix_times(model, q, dq, p):
     if model == SHALLOW_WATER:
         return sw.abs_matrix_times(q, dq, p)
+    if model == GRANULAR:
+        return gr.abs_matrix_times(q, dq, p)
     return _ZERO
 
 
@@ -78,6 +94,8 @@ def abs_matrix_times(model, q, dq, p):
 def intermediate_field(model, q, p):
     if model == SHALLOW_WATER:
         return sw.intermediate_field(q, p)
+    if model == GRANULAR:
+        return gr.intermediate_field(q, p)
     return False, 0.0, _ZERO, _ZERO
 
 
@@ -85,6 +103,8 @@ def intermediate_field(model, q, p):
 def dissipation_jump(model, ql, qr, p):
     if model == SHALLOW_WATER:
         return sw.dissipation_jump(ql, qr, p)
+    if model == GRANULAR:
+        return gr.dissipation_jump(ql, qr, p)
     return _ZERO
 
 
@@ -92,6 +112,8 @@ def dissipation_jump(model, ql, qr, p):
 def to_reconstruction(model, q, p):
     if model == SHALLOW_WATER:
         return sw.to_reconstruction(q, p)
+    if model == GRANULAR:
+        return gr.to_reconstruction(q, p)
     return q
 
 
@@ -99,6 +121,8 @@ def to_reconstruction(model, q, p):
 def from_reconstruction(model, w, p):
     if model == SHALLOW_WATER:
         return sw.from_reconstruction(w, p)
+    if model == GRANULAR:
+        return gr.from_reconstruction(w, p)
     return w
 
 
@@ -106,6 +130,8 @@ def from_reconstruction(model, w, p):
 def admissible(model, q, p):
     if model == SHALLOW_WATER:
         return sw.admissible(q, p)
+    if model == GRANULAR:
+        return gr.admissible(q, p)
     return True
 
 
@@ -114,4 +140,6 @@ def source_step(model, q, p, dt):
     """Pointwise source update over dt: (new state, mixture volume removed by deposition)."""
     if model == SHALLOW_WATER:
         return sw.source_step(q, p, dt)
+    if model == GRANULAR:
+        return gr.source_step(q, p, dt)
     return q, 0.0

@@ -1,0 +1,212 @@
+"""Verification of the granular model: stress matrix, self-convergence, error against run time.
+
+    stress = stress_matrix()                 # DataFrame: every extreme state, stable or refused
+    conv = self_convergence(quick=True)      # L1 against a fine run, every solver and order
+
+The report section is written by ``write_granular_section`` (appended to the
+`granflow continuum verify` report by ``continuum.verify_report`` callers, or on
+its own).
+"""
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from continuum.cases import Case
+from continuum.errors import CaseError, NumericalFailure
+from continuum.riemann import SOLVERS
+from continuum.solver import solve
+
+SCHEMES = [(s, o) for s in SOLVERS for o in (1, 2)]
+
+
+# --- stress matrix ---------------------------------------------------------------
+
+def stress_case(d_over_h: float, froude: float, slope: float, phi: float, solver="hllem", order=1,
+                cells=20, steps=50) -> Case:
+    d = 7.5e-4
+    h = d / d_over_h if d_over_h > 0 else 0.0
+    u = froude * math.sqrt(9.81 * h) if h > 0 else 0.0
+    dx = 0.2 / cells
+    t_end = steps * dx / max(abs(u) + 4.0 * math.sqrt(9.81 * max(h, d)), 1e-3)
+    return Case.from_dict({
+        "model": "granular", "name": "stress",
+        "grid": {"x_min": 0.0, "x_max": 0.2, "cells": cells},
+        "initial": {"kind": "uniform", "h": h, "U": u, "slope_angle": slope},
+        "numerics": {"solver": solver, "order": order, "cfl": 0.9},
+        "boundary": {"left": "wall", "right": "wall"},
+        "run": {"t_end": t_end, "snapshots": 1, "max_steps": 20 * steps},
+        "closure": {"phi": phi},
+    })
+
+
+def stress_matrix(d_over_h=(1e-4, 1e-3, 0.01, 0.1), froude=(0.0, 0.5, 2.0, 10.0), slopes=(0.0, 20.0, 45.0),
+                  phis=(10.0, 40.0), extra=True, solvers=tuple(SOLVERS), orders=(1, 2)) -> pd.DataFrame:
+    combos = list(itertools.product(d_over_h, froude, slopes, phis))
+    if extra:
+        combos += [(7.5e-4 / 1e-9, 1.0, 20.0, 20.0),   # h = 1e-9 m, moving: below the resting layer
+                   (7.5e-4 / 1e-9, 0.0, 20.0, 20.0)]   # h = 1e-9 m at rest: a resting layer
+    rows = []
+    for (r, fr, slope, phi), solver, order in itertools.product(combos, solvers, orders):
+        row = {"d_over_h": r, "h_m": 7.5e-4 / r, "Fr": fr, "slope_deg": slope, "phi_deg": phi,
+               "solver": solver, "order": order}
+        try:
+            case = stress_case(r, fr, slope, phi, solver, order)
+        except CaseError as exc:
+            rows.append({**row, "outcome": "refused", "reason": str(exc)})
+            continue
+        try:
+            sol = solve(case)
+        except NumericalFailure as exc:
+            rows.append({**row, "outcome": "failed", "reason": str(exc)[:120]})
+            continue
+        f = sol.fields
+        ok = all(np.isfinite(f[k]).all() for k in f) and (f["h"] >= 0).all() and \
+            (f["C"] >= 0).all() and (f["C"] <= case.closure.c_star + 1e-15).all()
+        rows.append({**row, "outcome": "stable" if ok else "out of bounds",
+                     "steps": sol.steps, "dt_mean_s": case.t_end / max(sol.steps, 1),
+                     "solid_mass_error": sol.conservation_error["Q1"],
+                     "removed_volume_m2": sol.removed_volume * case.grid.dx, "reason": ""})
+    return pd.DataFrame(rows)
+
+
+# --- self-convergence and error against run time --------------------------------------
+
+def dam_break_case(cells: int, solver: str, order: int, t_end: float = 0.1) -> Case:
+    return Case.from_dict({
+        "model": "granular", "name": "dam break (convergence)",
+        "grid": {"x_min": -0.5, "x_max": 0.5, "cells": cells},
+        "initial": {"kind": "dam_break", "eta_left": 1.2, "eta_right": 1.0},
+        "numerics": {"solver": solver, "order": order, "cfl": 0.9},
+        "boundary": {"left": "wall", "right": "wall"},
+        "run": {"t_end": t_end, "snapshots": 1, "max_steps": 2_000_000},
+        "parameters": {"max_flow_depth": 0.05}})
+
+
+def uniform_case(cells: int, solver: str, order: int, t_end: float = 0.15) -> Case:
+    from continuum.closures import Closure
+
+    c = Closure()
+    s, h, u, length = c.sin_phi, 0.05, 0.5, 2.0
+    conc = float(c.concentration(np.array([h]), np.array([u]))[0])
+    dx = length / cells
+
+    def ghost(x):
+        zb = -s * x
+        return conc * h + c.c_star * zb, h + zb, c.alpha_cu * conc * h * u
+
+    ql, qr = ghost(-0.5 * dx), ghost(length + 0.5 * dx)
+    return Case.from_dict({
+        "model": "granular", "name": "perturbed uniform flow (convergence)",
+        "grid": {"x_min": 0.0, "x_max": length, "cells": cells},
+        "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0},
+        "numerics": {"solver": solver, "order": order, "cfl": 0.9},
+        "boundary": {"left": {"kind": "inflow", "Q1": ql[0], "Q2": ql[1],
+                              "Q3": {"mean": ql[2], "amplitude": 2e-3, "period": 0.1}},
+                     "right": {"kind": "inflow", "Q1": qr[0], "Q2": qr[1], "Q3": qr[2]}},
+        "run": {"t_end": t_end, "snapshots": 1, "max_steps": 2_000_000}})
+
+
+def _coarsen(fine: np.ndarray, factor: int) -> np.ndarray:
+    return fine.reshape(-1, factor).mean(axis=1)
+
+
+def self_convergence(problems=("dam break", "perturbed uniform flow"), cells=(100, 200, 400, 800, 1600),
+                     reference_cells=3200, schemes=SCHEMES, reference=("osher", 1), progress=None) -> pd.DataFrame:
+    """L1 error of eta against a fine run (coarsened by averaging), and the wall time."""
+    makers = {"dam break": dam_break_case, "perturbed uniform flow": uniform_case}
+    rows = []
+    for name in problems:
+        make = makers[name]
+        ref = solve(make(reference_cells, *reference))
+        length = ref.x[-1] - ref.x[0] + (ref.x[1] - ref.x[0])
+        for n in cells:
+            eta_ref = _coarsen(ref.final("eta"), reference_cells // n)
+            for solver, order in schemes:
+                if progress:
+                    progress(f"verify granular: {name}, {n} cells, {solver} order {order}")
+                row = {"problem": name, "solver": solver, "order": order, "cells": n}
+                try:
+                    sol = solve(make(n, solver, order))
+                except NumericalFailure as exc:
+                    rows.append({**row, "L1_eta": np.nan, "wall_time_s": np.nan, "note": str(exc)[:80]})
+                    continue
+                err = float(np.abs(sol.final("eta") - eta_ref).sum() * length / n)
+                rows.append({**row, "L1_eta": err, "wall_time_s": sol.wall_time, "steps": sol.steps,
+                             "solid_mass_error": sol.conservation_error["Q1"], "note": ""})
+    return pd.DataFrame(rows)
+
+
+def cheapest(conv: pd.DataFrame, scale: dict, targets=(1e-2, 1e-3)) -> pd.DataFrame:
+    """For a relative L1 target (error / scale[problem]), the scheme reaching it in the least time."""
+    rows = []
+    for (problem, grp) in conv.groupby("problem"):
+        rel = grp.L1_eta / scale[problem]
+        for target in targets:
+            ok = grp[rel <= target]
+            if ok.empty:
+                rows.append({"problem": problem, "relative_L1_target": target, "scheme": "none reached it"})
+                continue
+            best = ok.loc[ok.wall_time_s.idxmin()]
+            rows.append({"problem": problem, "relative_L1_target": target,
+                         "scheme": f"{best.solver} order {int(best.order)}", "cells": int(best.cells),
+                         "wall_time_s": float(best.wall_time_s)})
+    return pd.DataFrame(rows)
+
+
+def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd.DataFrame | None = None) -> Path:
+    """Write granular_stress.csv, granular_convergence.csv, granular_error_vs_time.png and
+    granular.md (a section to append to report.md)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    parts = ["## Granular mobile-bed model\n"]
+    if stress is not None:
+        stress.to_csv(out / "granular_stress.csv.tmp", index=False)
+        os.replace(out / "granular_stress.csv.tmp", out / "granular_stress.csv")
+        counts = stress.groupby(["solver", "order", "outcome"]).size().unstack(fill_value=0).reset_index()
+        parts.append("### Stress matrix (d/h 1e-4..0.1, Fr 0..10, bed slope 0..45 deg, phi 10..40 deg, "
+                     "h = 1e-9 m, U = 0, C = C*)\n")
+        parts.append(counts.to_string(index=False))
+        stable = stress[stress.outcome == "stable"]
+        if not stable.empty:
+            parts.append(f"\nLargest solid-mass error over the stable runs: {stable.solid_mass_error.max():.2e}. "
+                         "Full table: `granular_stress.csv`.\n")
+    if conv is not None:
+        conv.to_csv(out / "granular_convergence.csv.tmp", index=False)
+        os.replace(out / "granular_convergence.csv.tmp", out / "granular_convergence.csv")
+        fig, axes = plt.subplots(1, conv.problem.nunique(), figsize=(11, 4.2))
+        axes = np.atleast_1d(axes)
+        for ax, (problem, grp) in zip(axes, conv.groupby("problem")):
+            for (solver, order), g in grp.groupby(["solver", "order"]):
+                g = g.sort_values("cells")
+                ax.loglog(g.wall_time_s, g.L1_eta, "o-" if order == 2 else "s--", label=f"{solver} O{order}")
+            ax.set_title(problem)
+            ax.set_xlabel("wall time [s]")
+            ax.set_ylabel("L1 error of eta [m^2]")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7)
+        fig.savefig(out / "granular_error_vs_time.tmp.png", dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        os.replace(out / "granular_error_vs_time.tmp.png", out / "granular_error_vs_time.png")
+        parts.append("### Self-convergence and error against run time\n")
+        cols = ["problem", "solver", "order", "cells", "L1_eta", "wall_time_s", "note"]
+        parts.append(conv[[c for c in cols if c in conv]].to_string(index=False))
+        scale = {"dam break": 0.2 * 1.0, "perturbed uniform flow": 0.05 * 2.0}
+        parts.append("\nCheapest scheme per relative L1 target (error / (step height x domain) for the dam "
+                     "break, / (h x length) for the uniform flow):\n")
+        parts.append(cheapest(conv, scale).to_string(index=False))
+    text = "\n".join(parts) + "\n"
+    (out / "granular.md.tmp").write_text(text)
+    os.replace(out / "granular.md.tmp", out / "granular.md")
+    return out / "granular.md"
