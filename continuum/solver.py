@@ -142,7 +142,7 @@ def solve(case: Case, progress: Callable | None = None) -> "Solution":
                 )
             dt = dt * (0.9 * num.cfl / courant if bad < 0 else 0.5)
         boundary_in += dt * (state.boundary_flux[0] - state.boundary_flux[1])
-        removed_total += removed
+        removed_total += removed * dx   # the kernels report per-cell depths; volume per unit width
         state.q, state.q_new = state.q_new, state.q
         t = t + dt if t + dt < target * (1 - 1e-14) else target
         dt_prev = dt
