@@ -368,25 +368,6 @@ def _clean(obj):
     return obj
 
 
-def load_closure(path) -> dict:
-    """Read closure.json, refusing a missing value or a unit that differs from the contract."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CalibrationError(f"{path}: no such closure file") from None
-    except ValueError as exc:
-        raise CalibrationError(f"{path}: not valid JSON ({exc})") from None
-    if data.get("format") != FORMAT:
-        raise CalibrationError(f"{path}: not a granflow closure (format {data.get('format')!r})")
-    for key, unit in UNITS.items():
-        if key not in data.get("values", {}):
-            raise CalibrationError(f"{path}: values.{key} is missing")
-        if data.get("units", {}).get(key) != unit:
-            raise CalibrationError(f"{path}: units.{key} = {data.get('units', {}).get(key)!r}, expected {unit!r}")
-    return data
-
-
 def summary_lines(closure: dict) -> list[str]:
     """What the CLI prints: the closure's values with stderr, fit quality, ratios and their extrapolation."""
     v, s, q = closure["values"], closure["stderr"], closure["fit_quality"]
