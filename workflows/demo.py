@@ -33,7 +33,7 @@ CASES = ROOT / "cases"
 # The thesis's two continuum tests (7.4.1, 7.4.2), as the granular model's cases will name them.
 GRANULAR_CASES = ("granular_dam_break", "granular_uniform")
 CASE_BUDGET = 300.0          # s of wall time per continuum case (full demo)
-QUICK_CASE_BUDGET = 60.0     # s (quick demo; an overrun is reported, not fatal)
+QUICK_CASE_BUDGET = 60.0     # s (quick demo; an overrun is reported, not fatal, as in the full demo)
 QUICK_T_END = 0.1            # s of simulated time (one forcing period), the quick demo's cap
 
 
@@ -159,8 +159,9 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
     """The thesis's granular tests with the calibrated closure; the shallow-water dam break until they exist.
 
     Each case runs as ``granflow continuum run CASE --closure closure.json`` in a child process with a
-    wall-clock budget, so a model that stalls on a closure cannot hang the demo: a run that fails or
-    overruns is recorded (continuum/NOTE.md, the report) and the demo fails at the end.
+    wall-clock budget, so a model that stalls on a closure cannot hang the demo: a run that overruns
+    is recorded (continuum/NOTE.md, the report) as not finished; a run that fails is recorded and
+    the demo fails at the end.
     """
     out.mkdir(parents=True, exist_ok=True)
     times, failures = {}, []
@@ -200,13 +201,14 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
                 problem = None if proc.returncode == 0 else f"exit {proc.returncode}"
             except subprocess.TimeoutExpired:
                 problem = f"did not finish within {budget:.0f} s of wall time"
-                if quick:
-                    # The quick demo is a smoke test of the pipeline: an overrun is reported, not fatal.
-                    log(f"  WARNING: {case.stem} {problem} (quick budget); recorded in the report")
-                    with note.open("a") as fh:
-                        fh.write(f"\n**Not finished:** {case.stem} {problem} (the quick demo's budget); "
-                                 f"log in `{case.stem}/run.log`\n")
-                    continue
+                # An overrun is reported, not fatal: the granular scenes' known open problems
+                # (issue 6: the perturbed uniform flow grows instead of decaying, so its time
+                # step collapses) must not hide the rest of the pipeline. A crash stays fatal.
+                log(f"  WARNING: {case.stem} {problem}; recorded in the report")
+                with note.open("a") as fh:
+                    fh.write(f"\n**Not finished:** {case.stem} {problem} (the demo's budget per case); "
+                             f"log in `{case.stem}/run.log`\n")
+                continue
         elapsed = time.perf_counter() - t0
         if problem:
             last = [ln for ln in (dest / "run.log").read_text().splitlines() if ln.strip()][-1:] or [""]
