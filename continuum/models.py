@@ -61,10 +61,15 @@ def _sw_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:
     return {"h": h, "u": u, "b": b, "eta": h + b}
 
 
-def _sw_check(prim: Mapping[str, np.ndarray]) -> None:
+def _check_depth(prim: Mapping[str, np.ndarray]) -> None:
+    """Shared by every model: a declared depth must be non-negative."""
     h = np.asarray(prim["h"])
     if np.any(h < 0):
-        raise CaseError(f"initial: depth h = {float(h.min())!r} is negative; allowed: h >= 0")
+        raise CaseError(f"initial: depth h = {float(h.min())!r} m is negative; allowed: h >= 0")
+
+
+def _sw_check(prim: Mapping[str, np.ndarray]) -> None:
+    _check_depth(prim)
 
 
 SHALLOW_WATER = ModelSpec(
@@ -159,9 +164,7 @@ def _gr_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:
 
 
 def _gr_check(prim: Mapping[str, np.ndarray]) -> None:
-    h = np.asarray(prim["h"])
-    if np.any(h < 0):
-        raise CaseError(f"initial: depth h = {float(h.min())!r} m is negative; allowed: h >= 0")
+    _check_depth(prim)
     c = np.asarray(prim["C"])
     if np.any(c < 0):
         raise CaseError(f"initial: concentration C = {float(c.min())!r} is negative; allowed: 0 <= C <= C*")
