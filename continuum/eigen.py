@@ -37,7 +37,7 @@ def _params(closure: Closure) -> np.ndarray:
     from continuum.models import _gr_params
 
     values = closure.values()
-    values.update({"rest_layer": 1e-9, "rest_dilation": 1e-12, "max_flow_depth": 1e9})
+    values.update({"rest_layer": 1e-9, "rest_dilation": 1e-12, "max_flow_depth": 1e9, "rigid_base": -1e30})
     return _gr_params(values)
 
 

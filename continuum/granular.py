@@ -60,36 +60,50 @@ P_HMAX = 9         # largest flowing depth the closure may mobilise [m]
 P_KAPPA = 10       # d / (E1 sqrt g)
 P_RELATION = 11    # concentration closure code (0: dilatancy)
 P_WEPS = 12        # C h below which a layer counts as empty (half the resting layer's) [m]
-N_PARAMS = 13
+P_ZRIGID = 13      # elevation of the non-erodible base [m] (-1e30: none)
+N_PARAMS = 14
 
 # regimes of the depth recovery
 REST = 0           # h clamped to h_r (includes Q3 = 0)
 FREE = 1           # h from the closure
 CAPPED = 2         # h clamped to h_max
 FLOOR = 3          # h from the closure with M floored at M_r
+BASE = 4           # h = eta - z_rigid: the whole erodible column flows
+
+
+@nb.njit(cache=True)
+def _depth_cap(q, p):
+    """(largest flowing depth, regime there): the material above the non-erodible base,
+    eta - z_rigid, or the safety bound h_max; never below the resting layer."""
+    h_base = q[1] - p[P_ZRIGID]
+    if h_base < p[P_HMAX]:
+        return max(h_base, p[P_HREST]), BASE
+    return p[P_HMAX], CAPPED
 
 
 @nb.njit(cache=True)
 def _recover(q, p):
-    """(h, W = C h, regime) from Q. Never fails: every Q maps to h in [h_r, h_max], 0 <= W <= C* h.
+    """(h, W = C h, regime) from Q. Never fails: every Q maps to h in [h_r, h_cap], 0 <= W <= C* h.
 
     The closure depth is (K / max(M, M_r))^(2/3): a layer holding less excess air
     than the resting layer (M < M_r, compact material set in motion) takes its
-    depth as if it held M_r, so h stays finite and continuous as M -> 0.
+    depth as if it held M_r, so h stays finite and continuous as M -> 0. Where the
+    closure asks for more than the erodible column holds (eta - z_rigid), the whole
+    column flows: h = eta - z_rigid and C = C* - M/h (regime BASE).
     """
     cs = p[P_CSTAR]
     h_r = p[P_HREST]
-    h_max = p[P_HMAX]
+    h_cap, cap_regime = _depth_cap(q, p)
     m = cs * q[1] - q[0]
     m_r = (cs - p[P_CREST]) * h_r
     me = max(m, m_r)
     k = p[P_KAPPA] * abs(q[2])
     regime = REST
     h = h_r
-    if k > me * h_r * math.sqrt(h_r):
-        if k >= me * h_max * math.sqrt(h_max):
-            h = h_max
-            regime = CAPPED
+    if k > me * h_r * math.sqrt(h_r) and h_cap > h_r:
+        if k >= me * h_cap * math.sqrt(h_cap):
+            h = h_cap
+            regime = cap_regime
         else:
             h = (k / me) ** (2.0 / 3.0)
             regime = FREE if m >= m_r else FLOOR
@@ -123,6 +137,8 @@ def _grad_h(q, p, h, regime):
         return (c / m, -c * p[P_CSTAR] / m, c / q[2])
     if regime == FLOOR:
         return (0.0, 0.0, (2.0 / 3.0) * h / q[2])
+    if regime == BASE:
+        return (0.0, 1.0, 0.0)
     return (0.0, 0.0, 0.0)
 
 
@@ -300,15 +316,6 @@ def signal_speeds(ql, qr, p):
 
 
 @nb.njit(cache=True)
-def _bed_field(q, p):
-    """The bed-step direction r = (C*, 1, 0) (the bed changes under an unchanged flowing
-    layer) and l = grad z_b = e2 - grad h; l . r = 1 because r keeps M and Q3."""
-    h, w, regime = _recover(q, p)
-    g0, g1, g2 = _grad_h(q, p, h, regime)
-    return (p[P_CSTAR], 1.0, 0.0), (-g0, 1.0 - g1, -g2)
-
-
-@nb.njit(cache=True)
 def _eigvec(j, lam):
     """A right eigenvector of j for lam: the largest cross product of two rows of j - lam I."""
     r0 = (j[0] - lam, j[1], j[2])
@@ -341,20 +348,22 @@ def _det3(c0, c1, c2):
 
 
 @nb.njit(cache=True)
-def abs_matrix_times(q, dq, p):
-    """|A(q)| dq for the Osher/DOT solver.
+def abs_matrix_times(q, dq, b, p):
+    """|A(q)| dq for the Osher/DOT solver, given the bed-step part b of the interface jump
+    (``bed_jump``: the same for every point of the path).
 
-    The bed-step part of dq, b = l_bed . dq along r_bed = (C*, 1, 0), gets
-    |lambda_mid| (zero at rest, so a resting deposit is kept exactly, as the
-    stationary field drops out in shallow water); the remainder is multiplied by
-    R |Lambda| R^-1 from the numerical eigensystem of the same Jacobian. Where
-    the eigensystem is complex or degenerate, |A| is bounded by the spectral
-    radius times the identity (Rusanov-like).
+    The bed-step part b r_bed, r_bed = (C*, 1, 0), gets |lambda_mid| (zero at rest,
+    so a resting deposit is kept exactly, as the stationary field drops out in
+    shallow water); the remainder is multiplied by R |Lambda| R^-1 from the
+    numerical eigensystem of the same Jacobian. Where the eigensystem is complex
+    or degenerate, or so ill-conditioned that R |Lambda| R^-1 would amplify the
+    remainder beyond the spectral radius (compact layers, M -> 0, where the
+    closure depth is hypersensitive to M), |A| is bounded by the spectral radius
+    times the identity (Rusanov-like).
     """
     j = _jac(q, p)
     real, l0, l1, l2 = _cubic_roots(j)
-    rb, lb = _bed_field(q, p)
-    b = lb[0] * dq[0] + lb[1] * dq[1] + lb[2] * dq[2]
+    rb = (p[P_CSTAR], 1.0, 0.0)
     e0 = dq[0] - b * rb[0]
     e1 = dq[1] - b * rb[1]
     e2 = dq[2] - b * rb[2]
@@ -376,35 +385,70 @@ def abs_matrix_times(q, dq, p):
             a0 = abs(l0) * c0
             a1 = abs(l1) * c1
             a2 = abs(l2) * c2
-            return (a0 * v0[0] + a1 * v1[0] + a2 * v2[0] + lmid * b * rb[0],
-                    a0 * v0[1] + a1 * v1[1] + a2 * v2[1] + lmid * b * rb[1],
-                    a0 * v0[2] + a1 * v1[2] + a2 * v2[2] + lmid * b * rb[2])
+            t0 = a0 * v0[0] + a1 * v1[0] + a2 * v2[0]
+            t1 = a0 * v0[1] + a1 * v1[1] + a2 * v2[1]
+            t2 = a0 * v0[2] + a1 * v1[2] + a2 * v2[2]
+            if max(abs(t0), abs(t1), abs(t2)) <= rho * max(abs(e0), abs(e1), abs(e2)):
+                return (t0 + lmid * b * rb[0], t1 + lmid * b * rb[1], t2 + lmid * b * rb[2])
     return (rho * e0 + lmid * b * rb[0], rho * e1 + lmid * b * rb[1], rho * e2 + lmid * b * rb[2])
 
 
 @nb.njit(cache=True)
-def intermediate_field(q, p):
-    """The bed-step field for HLLEM: (present, lambda, r, l) with r = (C*, 1, 0), l = grad z_b
-    and lambda the middle eigenvalue (zero at rest).
+def _minmod(a, b):
+    if a * b <= 0.0:
+        return 0.0
+    return a if abs(a) < abs(b) else b
+
+
+@nb.njit(cache=True)
+def bed_jump(ql, qr, p):
+    """Strength of the bed step across an interface, along r = (C*, 1, 0): the jump of
+    eta that is not a step of the flowing layer, d eta - minmod(d eta, d h).
+
+    It is the whole jump where h is continuous (a resting deposit, the bed under a
+    uniform flow: resolved exactly, no diffusion) and zero where the surface is
+    continuous but h jumps (a column flowing down to the rigid base next to a
+    resting layer). Unlike grad z_b . dq it stays bounded as M -> 0, where the
+    closure depth (K / M)^(2/3) is hypersensitive to M.
+    """
+    hl, wl, rl = _recover(ql, p)
+    hr, wr, rr = _recover(qr, p)
+    d_eta = qr[1] - ql[1]
+    return d_eta - _minmod(d_eta, hr - hl)
+
+
+@nb.njit(cache=True)
+def intermediate_field(ql, qr, p):
+    """The bed-step field for HLLEM across (ql, qr): (present, lambda, r, strength) with
+    r = (C*, 1, 0), the strength from ``bed_jump`` and lambda the middle eigenvalue of
+    the mean state (zero at rest).
 
     At rest and in uniform flow the jump between two cells lies along r, so HLLEM
     adds no diffusion to a resting deposit or to the bed under a uniform flow.
     Where the eigenvalues are complex the field is dropped (HLL).
     """
-    real, l0, l1, l2 = _cubic_roots(_jac(q, p))
-    rb, lb = _bed_field(q, p)
+    qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
+    real, l0, l1, l2 = _cubic_roots(_jac(qm, p))
+    rb = (p[P_CSTAR], 1.0, 0.0)
     if not real:
-        return False, 0.0, rb, lb
-    return True, l1, rb, lb
+        return False, 0.0, rb, 0.0
+    return True, l1, rb, bed_jump(ql, qr, p)
 
 
 @nb.njit(cache=True)
 def dissipation_jump(ql, qr, p):
-    """Rusanov's viscosity acts on the flowing layer (C h, h, Q3), not on the bed:
-    the jump minus its bed-step part, so a resting deposit and a uniform flow stay exact."""
-    hl, wl, rl = _recover(ql, p)
-    hr, wr, rr = _recover(qr, p)
-    return (wr - wl, hr - hl, qr[2] - ql[2])
+    """The jump Rusanov's viscosity acts on: the whole jump minus its bed-step part
+    (``bed_jump``), i.e. the excess air M and the momentum in full, the surface only as
+    far as the flowing layer steps.
+
+    So a resting deposit (M = M_r, Q3 = 0, h = h_r, any eta) and a uniform flow (M, Q3 and
+    h uniform over a sloping bed) get none, and neither does the edge between a column that
+    flows down to the rigid base and its resting neighbour under the same surface (h jumps
+    there, eta does not): diffusing h there would pour mixture onto the resting cell.
+    """
+    b = bed_jump(ql, qr, p)
+    cs = p[P_CSTAR]
+    return (qr[0] - ql[0] - cs * b, qr[1] - ql[1] - b, qr[2] - ql[2])
 
 
 @nb.njit(cache=True)
@@ -438,7 +482,7 @@ def _friction(q, p, dt):
     """
     cs = p[P_CSTAR]
     h_r = p[P_HREST]
-    h_max = p[P_HMAX]
+    h_cap, cap_regime = _depth_cap(q, p)
     kappa = p[P_KAPPA]
     c = dt * p[P_G] * p[P_SINPHI]
     qs = abs(q[2])
@@ -450,7 +494,7 @@ def _friction(q, p, dt):
         return 0.0
     # the layer stays h_r deep while kappa x <= M_e h_r^1.5
     x = qs - c * w_rest
-    if kappa * x <= me * h_r * math.sqrt(h_r):
+    if kappa * x <= me * h_r * math.sqrt(h_r) or h_cap <= h_r:
         return x
     # closure depth h = (kappa x / M_e)^(2/3): with y = x^(1/3), y^3 + A y^2 - B = 0
     a = c * cs * (kappa / me) ** (2.0 / 3.0)
@@ -466,8 +510,8 @@ def _friction(q, p, dt):
         if abs(step) <= 1e-15 * y:
             break
     x = y * y * y
-    if kappa * x >= me * h_max * math.sqrt(h_max):
-        x = qs - c * max(cs * h_max - mp, 0.0)
+    if kappa * x >= me * h_cap * math.sqrt(h_cap):
+        x = qs - c * max(cs * h_cap - mp, 0.0)
     elif cs * (kappa * x / me) ** (2.0 / 3.0) <= mp:
         x = qs       # W(x) = 0: no solids to rub on the bed (the caller arrests the layer)
     return min(max(x, 0.0), qs)

@@ -9,8 +9,9 @@ solvers and the time stepping never change.
 Kernel interface (all on 3-tuples of float64 ``q``, parameter vector ``p``):
 flux(q, p) -> F; ncp(q, dq, p) -> B(q) dq; eigenvalues(q, p) -> 3-tuple;
 max_abs_speed(q, p); signal_speeds(ql, qr, p) -> (s_left, s_right);
-abs_matrix_times(q, dq, p) -> |A(q)| dq; intermediate_field(q, p) ->
-(present, lambda, r, l) for at most one linearly degenerate field (HLLEM);
+abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength,
+bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
+strength) for at most one linearly degenerate field across an interface (HLLEM);
 dissipation_jump(ql, qr, p); to_reconstruction(q, p) / from_reconstruction(w, p);
 admissible(q, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
 jacobian(q, p, a) fills a 3x3 array (off the hot path).
@@ -82,21 +83,31 @@ def signal_speeds(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
-def abs_matrix_times(model, q, dq, p):
+def abs_matrix_times(model, q, dq, b, p):
+    """|A(q)| dq; b is the interface's bed-step strength (``bed_jump``), used by the granular model."""
     if model == SHALLOW_WATER:
         return sw.abs_matrix_times(q, dq, p)
     if model == GRANULAR:
-        return gr.abs_matrix_times(q, dq, p)
+        return gr.abs_matrix_times(q, dq, b, p)
     return _ZERO
 
 
 @nb.njit(cache=True)
-def intermediate_field(model, q, p):
+def intermediate_field(model, ql, qr, p):
+    """(present, lambda, r, strength) of the intermediate wave across (ql, qr)."""
     if model == SHALLOW_WATER:
-        return sw.intermediate_field(q, p)
+        return sw.intermediate_field(ql, qr, p)
     if model == GRANULAR:
-        return gr.intermediate_field(q, p)
-    return False, 0.0, _ZERO, _ZERO
+        return gr.intermediate_field(ql, qr, p)
+    return False, 0.0, _ZERO, 0.0
+
+
+@nb.njit(cache=True)
+def bed_jump(model, ql, qr, p):
+    """Bed-step strength across (ql, qr) for the Osher solver (granular model; 0 otherwise)."""
+    if model == GRANULAR:
+        return gr.bed_jump(ql, qr, p)
+    return 0.0
 
 
 @nb.njit(cache=True)

@@ -93,8 +93,9 @@ SHALLOW_WATER = ModelSpec(
 # Closure the case names, not from [parameters].
 GRANULAR_DEFAULTS = {
     "rest_layer": 1.0,        # resting-layer depth h_r in grain diameters
-    "rest_dilation": 0.5,     # eps_r: the resting layer's concentration is C* (1 - eps_r)
+    "rest_dilation": 1e-6,    # eps_r: the resting layer's concentration is C* (1 - eps_r): compact
     "max_flow_depth": 10.0,   # m, a safety bound on the flowing depth (not reached in the shipped cases)
+    "rigid_base": -1e30,      # m, elevation of the non-erodible base (horizontal); -1e30: none
 }
 
 
@@ -116,6 +117,7 @@ def _gr_params(values: Mapping[str, float]) -> np.ndarray:
     p[gr.P_HMAX] = values["max_flow_depth"]
     p[gr.P_KAPPA] = values["d"] / (values["e1"] * np.sqrt(g))
     p[gr.P_RELATION] = 0.0
+    p[gr.P_ZRIGID] = values["rigid_base"]
     # a layer holding less solids than half the resting layer counts as empty (arrest limit 2)
     p[gr.P_WEPS] = 0.5 * p[gr.P_CREST] * h_r
     return p

@@ -88,9 +88,10 @@ def _rusanov(model, ql, qr, fl, fr, p):
 def _osher(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
+    b = mt.bed_jump(model, ql, qr, p)
     m0 = m1 = m2 = 0.0
     for j in range(3):
-        t = mt.abs_matrix_times(model, _along(ql, dq, _GL_S[j]), dq, p)
+        t = mt.abs_matrix_times(model, _along(ql, dq, _GL_S[j]), dq, b, p)
         w = _GL_W[j]
         m0 += w * t[0]
         m1 += w * t[1]
@@ -113,8 +114,7 @@ def _hllem(model, ql, qr, fl, fr, p):
         half = (0.5 * a[0], 0.5 * a[1], 0.5 * a[2])
         return half, half, smax
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
-    qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
-    present, lam, r, l = mt.intermediate_field(model, qm, p)
+    present, lam, r, strength = mt.intermediate_field(model, ql, qr, p)
     e0 = dq[0]
     e1 = dq[1]
     e2 = dq[2]
@@ -126,7 +126,7 @@ def _hllem(model, ql, qr, fl, fr, p):
             delta -= min(lam, 0.0) / sl
         if sr > 0.0:
             delta -= max(lam, 0.0) / sr
-        amp = delta * (l[0] * dq[0] + l[1] * dq[1] + l[2] * dq[2])
+        amp = delta * strength
         e0 -= amp * r[0]
         e1 -= amp * r[1]
         e2 -= amp * r[2]

@@ -126,19 +126,21 @@ def abs_matrix_times(q, dq, p):
 
 
 @nb.njit(cache=True)
-def intermediate_field(q, p):
-    """The stationary (bed-step) field for HLLEM: (present, lambda, r, l) with l . r = 1.
+def intermediate_field(ql, qr, p):
+    """The stationary (bed-step) field for HLLEM across (ql, qr): (present, lambda, r,
+    strength) with the strength l . dq, l . r = 1, at the mean state.
 
     lambda = 0, r = (c^2, 0, u^2 - c^2), l = (0, 0, 1/(u^2 - c^2)). Near critical
     flow the field is dropped (HLLEM falls back to HLL there).
     """
+    q = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
     h = max(q[0], 0.0)
     u = _velocity(h, q[1], p[P_H_DRY])
     c2 = p[P_GRAVITY] * h
     den = u * u - c2
     if c2 <= 0.0 or abs(den) < 1e-10 * c2:
-        return False, 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-    return True, 0.0, (c2, 0.0, den), (0.0, 0.0, 1.0 / den)
+        return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    return True, 0.0, (c2, 0.0, den), (qr[2] - ql[2]) / den
 
 
 @nb.njit(cache=True)

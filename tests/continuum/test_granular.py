@@ -156,14 +156,17 @@ def test_friction_stops_but_never_reverses(state, dt):
 
 
 def test_friction_holds_a_layer_whose_push_is_below_friction():
-    h_r, c_r = P[gr.P_HREST], P[gr.P_CREST]
+    # a resting layer one grain thick on the rigid base (z_b = z_rigid = 0): the Coulomb test
+    p = P.copy()
+    p[gr.P_ZRIGID] = 0.0
+    h_r, c_r = p[gr.P_HREST], p[gr.P_CREST]
     dt = 1e-3
     w = c_r * h_r
-    push = 0.99 * dt * P[gr.P_G] * w * P[gr.P_SINPHI]   # impulse of a slope just below the friction
+    push = 0.99 * dt * p[gr.P_G] * w * p[gr.P_SINPHI]   # impulse of a slope just below the friction
     q = (w, h_r, push)
-    (q1, q2, q3), removed = gr.source_step(q, P, dt)
-    assert q3 == 0.0 and removed == 0.0 and (q1, q2) == q[:2]
-    (q1, q2, q3), removed = gr.source_step((w, h_r, push * 1.1 / 0.99), P, dt)
+    (q1, q2, q3), removed = gr.source_step(q, p, dt)
+    assert q3 == 0.0 and abs(removed) < 1e-18 and (q1, q2) == q[:2]
+    (q1, q2, q3), removed = gr.source_step((w, h_r, push * 1.1 / 0.99), p, dt)
     assert q3 > 0.0
 
 
