@@ -228,6 +228,8 @@ class VerificationResults:
     lake: pd.DataFrame
     convergence: pd.DataFrame
     bed_step: pd.DataFrame
+    granular_stress: pd.DataFrame | None = None
+    granular_convergence: pd.DataFrame | None = None
 
 
 def run_verification(quick: bool = False, progress=print) -> VerificationResults:
@@ -242,4 +244,12 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
     conv = smooth_convergence((50, 100, 200, 400) if quick else (50, 100, 200, 400, 800, 1600))
     progress("verify: solvers against each other on a dam break over a bed step")
     bed = bed_step_agreement((200, 800) if quick else (400, 1600), reference_cells=3200 if quick else 6400)
-    return VerificationResults(riemann, leveque, lake, conv, bed)
+    from continuum.verify_granular import self_convergence, stress_matrix
+
+    progress("verify: granular model, stress matrix of extreme states")
+    stress = (stress_matrix(d_over_h=(1e-4, 1e-2, 0.1), froude=(0.0, 10.0), slopes=(0.0, 45.0), phis=(10.0, 40.0),
+                            orders=(1,)) if quick else stress_matrix())
+    progress("verify: granular model, self-convergence of the dam break and the perturbed uniform flow")
+    gconv = self_convergence(cells=(100, 200, 400) if quick else (100, 200, 400, 800, 1600),
+                             reference_cells=1600 if quick else 3200)
+    return VerificationResults(riemann, leveque, lake, conv, bed, stress, gconv)

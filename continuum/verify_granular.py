@@ -79,6 +79,7 @@ def stress_matrix(d_over_h=(1e-4, 1e-3, 0.01, 0.1), froude=(0.0, 0.5, 2.0, 10.0)
 # --- self-convergence and error against run time --------------------------------------
 
 def dam_break_case(cells: int, solver: str, order: int, t_end: float = 0.1) -> Case:
+    """The thesis dam break (cases/granular_dam_break.toml) on [-0.5, 0.5] m at t = 0.1 s, mid-collapse."""
     return Case.from_dict({
         "model": "granular", "name": "dam break (convergence)",
         "grid": {"x_min": -0.5, "x_max": 0.5, "cells": cells},
@@ -86,7 +87,7 @@ def dam_break_case(cells: int, solver: str, order: int, t_end: float = 0.1) -> C
         "numerics": {"solver": solver, "order": order, "cfl": 0.9},
         "boundary": {"left": "wall", "right": "wall"},
         "run": {"t_end": t_end, "snapshots": 1, "max_steps": 2_000_000},
-        "parameters": {"max_flow_depth": 0.05}})
+        "parameters": {"rigid_base": 0.0}, "closure": {"alpha_cu": 1.0}})
 
 
 def uniform_case(cells: int, solver: str, order: int, t_end: float = 0.15) -> Case:
@@ -143,7 +144,10 @@ def self_convergence(problems=("dam break", "perturbed uniform flow"), cells=(10
     return pd.DataFrame(rows)
 
 
-def cheapest(conv: pd.DataFrame, scale: dict, targets=(1e-2, 1e-3)) -> pd.DataFrame:
+SCALE = {"dam break": 0.2 * 1.0, "perturbed uniform flow": 0.05 * 2.0}   # m^2: step x domain, h x length
+
+
+def cheapest(conv: pd.DataFrame, scale: dict = SCALE, targets=(1e-2, 1e-3)) -> pd.DataFrame:
     """For a relative L1 target (error / scale[problem]), the scheme reaching it in the least time."""
     rows = []
     for (problem, grp) in conv.groupby("problem"):
@@ -202,7 +206,7 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
         parts.append("### Self-convergence and error against run time\n")
         cols = ["problem", "solver", "order", "cells", "L1_eta", "wall_time_s", "note"]
         parts.append(conv[[c for c in cols if c in conv]].to_string(index=False))
-        scale = {"dam break": 0.2 * 1.0, "perturbed uniform flow": 0.05 * 2.0}
+        scale = SCALE
         parts.append("\nCheapest scheme per relative L1 target (error / (step height x domain) for the dam "
                      "break, / (h x length) for the uniform flow):\n")
         parts.append(cheapest(conv, scale).to_string(index=False))

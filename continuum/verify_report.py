@@ -185,5 +185,10 @@ Cheapest scheme reaching an L1 target (plot: `error_vs_time.png`):
 Wall times are single measurements on a shared machine: read them as ratios
 between schemes, not as absolute figures.
 """
+    if results.granular_stress is not None or results.granular_convergence is not None:
+        from continuum.verify_granular import write_granular_section
+
+        section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence)
+        text += "\n" + section.read_text()
     _atomic_text(out / "report.md", text)
     return out / "report.md"

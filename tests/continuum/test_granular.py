@@ -1,5 +1,6 @@
 """The granular mobile-bed model: kernels, rest/arrest, friction, conservation, well-balancing."""
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -181,6 +182,46 @@ def test_deposition_conserves_solids_and_reports_the_air_volume():
 
 # --- whole runs -------------------------------------------------------------------------------------
 
+def thesis_dam_break(solver="hllem", order=1, cells=150, t_end=0.6, **params):
+    """The shipped thesis dam break (1.2 m / 1.0 m from rest on a rigid floor at z = 0), coarser."""
+    import tomllib
+
+    d = tomllib.loads((ROOT / "cases" / "granular_dam_break.toml").read_text())
+    d["grid"]["cells"] = cells
+    d["numerics"].update(solver=solver, order=order)
+    d["run"].update(t_end=t_end, snapshots=12)
+    d["parameters"].update(params)
+    return Case.from_dict(d)
+
+
+def deposit(sol):
+    """(surface slope of the deposit in degrees, upstream reach of the collapse in m, largest final |U|)."""
+    x, eta = sol.x, sol.final("eta")
+    ramp = (eta < 1.18) & (eta > 1.02)
+    slope = -np.polyfit(x[ramp], eta[ramp], 1)[0]
+    return math.degrees(math.atan(slope)), -x[eta < 1.2 - 1e-3].min(), np.abs(sol.final("U")).max()
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("order", (1, 2))
+def test_thesis_dam_break_from_rest_comes_to_rest_below_the_friction_angle(solver, order):
+    sol = solve(thesis_dam_break(solver, order))
+    slope, reach, u_end = deposit(sol)
+    assert u_end < 1e-3                                    # at rest (creep of the compact layer only)
+    assert 0.3 * 20.0 < slope < 20.0                       # a ramp gentler than phi = 20 deg
+    assert reach > 0.3                                     # the collapse reaches back into the reservoir
+    assert sol.conservation_error["Q1"] < 1e-12
+    assert np.abs(sol.fields["U"]).max() < 1.0             # no spurious acceleration (free fall: 2 m/s)
+
+
+@pytest.mark.parametrize("params", [{"rest_dilation": 1e-3}, {"rest_dilation": 0.1}, {"rest_layer": 4.0},
+                                    {"rigid_base": 0.8}])
+def test_thesis_dam_break_deposit_does_not_hinge_on_the_rest_parameters(params):
+    base, reach0, _ = deposit(solve(thesis_dam_break()))
+    slope, reach, u_end = deposit(solve(thesis_dam_break(**params)))
+    assert abs(slope - base) < 1.0                         # degrees
+    assert abs(reach - reach0) < 0.1                       # m
+
 def dam_break(solver, order, cells=60, t_end=0.05, snapshots=5, **params):
     return Case.from_dict({
         "model": "granular", "grid": {"x_min": -0.5, "x_max": 0.5, "cells": cells},
@@ -229,3 +270,22 @@ def test_uniform_flow_on_the_friction_slope_is_kept(solver, order):
     sol = solve(case)
     for name, ref in (("h", 0.05), ("U", 0.5)):
         np.testing.assert_allclose(sol.fields[name], ref, rtol=1e-10)
+
+
+@pytest.mark.parametrize("order", (1, 2))
+def test_periodic_inflow_perturbation_decays_downstream(order):
+    # thesis 7.4.2: uniform flow on the friction slope fed with Q3(t) = Q3(0) + a sin(omega t)
+    import tomllib
+
+    d = tomllib.loads((ROOT / "cases" / "granular_uniform_periodic_inflow.toml").read_text())
+    d["numerics"]["order"] = order
+    d["run"].update(t_end=1.2, snapshots=1)
+    sol = solve(Case.from_dict(d))
+    x, u = sol.x, sol.final("U")
+    first = np.ptp(u[x < 0.5])                 # peak-to-peak velocity near the inlet
+    third = np.ptp(u[(x >= 1.0) & (x < 1.5)])  # a metre downstream
+    assert third > 0.0                         # the perturbation has travelled there
+    assert third < 0.6 * first                 # and has decayed on the way
+    for name in ("h", "U", "C"):
+        assert np.isfinite(sol.fields[name]).all()
+    assert (sol.fields["C"] >= 0).all() and (sol.fields["C"] <= CL.c_star + 1e-12).all()
