@@ -23,7 +23,7 @@ from continuum.initial import INITIAL_KINDS
 from continuum.models import ModelSpec, get_model
 from continuum.reconstruction import LIMITERS
 from continuum.riemann import SOLVERS
-from continuum.scheme import INFLOW, PERIODIC, TRANSMISSIVE, WALL
+from continuum.scheme import INFLOW, INFLOW_LINEAR, PERIODIC, TRANSMISSIVE, WALL
 
 BOUNDARY_KINDS = {"transmissive": TRANSMISSIVE, "wall": WALL, "periodic": PERIODIC, "inflow": INFLOW}
 PRECISIONS = {"float64": np.float64, "float32": np.float32}
@@ -129,9 +129,15 @@ class Sinusoid:
 class Boundary:
     kind: str = "transmissive"
     prescribed: Mapping[str, Sinusoid] = field(default_factory=dict)  # for inflow
+    # inflow: the outer ghost layers continue the line from the first interior cell through the
+    # prescribed value ("linear": exact for a uniform flow on a slope at second order) or repeat
+    # the prescribed value ("constant")
+    ghosts: str = "constant"
 
     @property
     def code(self) -> int:
+        if self.kind == "inflow" and self.ghosts == "linear":
+            return INFLOW_LINEAR
         return BOUNDARY_KINDS[self.kind]
 
 
@@ -315,8 +321,11 @@ def _boundary(value: Any, side: str) -> Boundary:
         if kind != "inflow":
             raise CaseError(f"{path}.kind = {kind!r}: a table is only used for kind = 'inflow'")
         prescribed = {}
+        ghosts = value.get("ghosts", "constant")
+        if ghosts not in ("constant", "linear"):
+            raise CaseError(f"{path}.ghosts = {ghosts!r} is not a valid option; choose one of constant, linear")
         for name, spec in value.items():
-            if name == "kind":
+            if name in ("kind", "ghosts"):
                 continue
             if isinstance(spec, (int, float)) and not isinstance(spec, bool):
                 prescribed[name] = Sinusoid(float(spec))
@@ -334,5 +343,5 @@ def _boundary(value: Any, side: str) -> Boundary:
                 raise CaseError(f"{path}.{name} = {spec!r} must be a number or a table {{mean, amplitude, period}}")
         if not prescribed:
             raise CaseError(f"{path}: an inflow must prescribe at least one conserved variable")
-        return Boundary(kind="inflow", prescribed=prescribed)
+        return Boundary(kind="inflow", prescribed=prescribed, ghosts=ghosts)
     raise CaseError(f"{path} = {value!r} must be a boundary name or an inflow table")

@@ -518,6 +518,33 @@ def _friction(q, p, dt):
 
 
 @nb.njit(cache=True)
+def predictor_source(q_before, q_after, p, dt):
+    """Friction over dt on a second-order face state, in the Hancock predictor.
+
+    The predictor moves a face from q_before to q_after by the cell's own jump. The
+    friction of the face's layer (explicit, g W sin(phi) dt) may cancel the part of that
+    change that speeds the layer up, and no more: so a friction-held flow (a uniform flow
+    on the friction slope, a pile below its friction angle) is held in the predictor too,
+    while a face that was already moving keeps its momentum for the corrector, whose
+    implicit friction (``source_step``) decides whether it stops. (Applying the full
+    friction to the face instead would weigh a just-pushed face against the column the
+    closure would mobilise and freeze a collapse at its first step.)
+    """
+    m0 = q_before[2]
+    m1 = q_after[2]
+    if m1 == 0.0 or (m1 * m0 >= 0.0 and abs(m1) <= abs(m0)):
+        return q_after
+    h, w, regime = _recover(q_before, p)
+    brake = dt * p[P_G] * p[P_SINPHI] * w
+    if m0 * m1 >= 0.0:
+        push = abs(m1) - abs(m0)           # speeding up in the direction it already moved
+    else:
+        push = abs(m1)                     # set moving the other way: the whole new momentum
+    cut = min(brake, push)
+    return (q_after[0], q_after[1], m1 - cut if m1 > 0.0 else m1 + cut)
+
+
+@nb.njit(cache=True)
 def source_step(q, p, dt):
     """Coulomb bed friction over dt, then deposition/dilation: (new state, mixture volume removed).
 

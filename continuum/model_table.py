@@ -14,6 +14,7 @@ bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
 strength) for at most one linearly degenerate field across an interface (HLLEM);
 dissipation_jump(ql, qr, p); to_reconstruction(q, p) / from_reconstruction(w, p);
 admissible(q, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
+predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
 jacobian(q, p, a) fills a 3x3 array (off the hot path).
 """
 from __future__ import annotations
@@ -144,6 +145,15 @@ def admissible(model, q, p):
     if model == GRANULAR:
         return gr.admissible(q, p)
     return True
+
+
+@nb.njit(cache=True)
+def predictor_source(model, q_before, q_after, p, dt):
+    """A second-order face state after the predictor's jump, with the stiff source over dt
+    (granular friction; none otherwise)."""
+    if model == GRANULAR:
+        return gr.predictor_source(q_before, q_after, p, dt)
+    return q_after
 
 
 @nb.njit(cache=True)

@@ -31,6 +31,7 @@ TRANSMISSIVE = 0
 WALL = 1
 PERIODIC = 2
 INFLOW = 3
+INFLOW_LINEAR = 4   # inflow whose outer ghost layers extend the line interior -> prescribed value
 
 
 @nb.njit(cache=True)
@@ -50,7 +51,10 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
     """Fill ghost cells for transmissive, wall, periodic or inflow boundaries.
 
     Inflow prescribes the components with mask = 1 (values given for this time)
-    and extrapolates the others from the first interior cell.
+    and extrapolates the others from the first interior cell. INFLOW_LINEAR puts
+    the prescribed value in the first ghost layer and continues the line from the
+    first interior cell through it in the outer ones (a uniform flow on a slope is
+    then exact at second order too).
     """
     n_total, nv = q.shape
     n = n_total - 2 * ng
@@ -67,10 +71,11 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
             q[il, k] = q[src, k]
         if kind_left == WALL:
             q[il, momentum] = -q[src, momentum]
-        elif kind_left == INFLOW:
+        elif kind_left == INFLOW or kind_left == INFLOW_LINEAR:
+            step = g if kind_left == INFLOW_LINEAR else 0
             for k in range(nv):
                 if mask_left[k]:
-                    q[il, k] = value_left[k]
+                    q[il, k] = value_left[k] + step * (value_left[k] - q[ng, k])
         if kind_right == PERIODIC:
             src = ng + g
         elif kind_right == WALL:
@@ -81,10 +86,11 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
             q[ir, k] = q[src, k]
         if kind_right == WALL:
             q[ir, momentum] = -q[src, momentum]
-        elif kind_right == INFLOW:
+        elif kind_right == INFLOW or kind_right == INFLOW_LINEAR:
+            step = g if kind_right == INFLOW_LINEAR else 0
             for k in range(nv):
                 if mask_right[k]:
-                    q[ir, k] = value_right[k]
+                    q[ir, k] = value_right[k] + step * (value_right[k] - q[ng + n - 1, k])
 
 
 # The Python-facing kernels below branch once on the model id and call their
@@ -114,7 +120,7 @@ def _max_speed(model, q, p, ng):
 
 
 @nb.njit(cache=True)
-def _faces(model, limiter, wm, w0, wp, q0, p, half):
+def _faces(model, limiter, wm, w0, wp, q0, p, half, half_dt):
     """Boundary-extrapolated, half-step-evolved (left, right) face states of one cell."""
     s0 = 0.5 * limited_slope(limiter, w0[0] - wm[0], wp[0] - w0[0])
     s1 = 0.5 * limited_slope(limiter, w0[1] - wm[1], wp[1] - w0[1])
@@ -123,10 +129,13 @@ def _faces(model, limiter, wm, w0, wp, q0, p, half):
     qr = mt.from_reconstruction(model, (w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
     if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
         return q0, q0
-    # Hancock predictor: both faces move by the cell's own jump over dt/2.
+    # Hancock predictor: both faces move by the cell's own jump over dt/2, with the
+    # stiff source (friction) over dt/2, so a friction-held flow stays held.
     a = path_jump(model, ql, qr, p)
-    ql = (ql[0] - half * a[0], ql[1] - half * a[1], ql[2] - half * a[2])
-    qr = (qr[0] - half * a[0], qr[1] - half * a[1], qr[2] - half * a[2])
+    ql = mt.predictor_source(model, ql, (ql[0] - half * a[0], ql[1] - half * a[1], ql[2] - half * a[2]),
+                             p, half_dt)
+    qr = mt.predictor_source(model, qr, (qr[0] - half * a[0], qr[1] - half * a[1], qr[2] - half * a[2]),
+                             p, half_dt)
     if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
         return q0, q0
     return ql, qr
@@ -160,14 +169,15 @@ def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_fl
     n = q.shape[0] - 2 * ng
     r = dt / dx
     half = 0.5 * r
+    half_dt = 0.5 * dt
     second = order == 2
     if second:
         wa = mt.to_reconstruction(model, _load(q, ng - 2), p)
         wb = mt.to_reconstruction(model, _load(q, ng - 1), p)
         wc = mt.to_reconstruction(model, _load(q, ng), p)
-        _, qr_prev = _faces(model, limiter, wa, wb, wc, _load(q, ng - 1), p, half)
+        _, qr_prev = _faces(model, limiter, wa, wb, wc, _load(q, ng - 1), p, half, half_dt)
         wd = mt.to_reconstruction(model, _load(q, ng + 1), p)
-        ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, ng), p, half)
+        ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, ng), p, half, half_dt)
         wb, wc = wc, wd  # window now centred on cell ng + 1 (wb = w_ng, wc = w_{ng+1})
     else:
         qr_prev = _load(q, ng - 1)
@@ -190,7 +200,7 @@ def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_fl
         qr_i = qr_next
         if second:
             wd = mt.to_reconstruction(model, _load(q, i + 2), p)
-            ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p, half)
+            ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p, half, half_dt)
             wb, wc = wc, wd
             f_r = mt.flux(model, qr_i, p)
         else:

@@ -108,9 +108,9 @@ def uniform_case(cells: int, solver: str, order: int, t_end: float = 0.15) -> Ca
         "grid": {"x_min": 0.0, "x_max": length, "cells": cells},
         "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0},
         "numerics": {"solver": solver, "order": order, "cfl": 0.9},
-        "boundary": {"left": {"kind": "inflow", "Q1": ql[0], "Q2": ql[1],
+        "boundary": {"left": {"kind": "inflow", "ghosts": "linear", "Q1": ql[0], "Q2": ql[1],
                               "Q3": {"mean": ql[2], "amplitude": 2e-3, "period": 0.1}},
-                     "right": {"kind": "inflow", "Q1": qr[0], "Q2": qr[1], "Q3": qr[2]}},
+                     "right": {"kind": "inflow", "ghosts": "linear", "Q1": qr[0], "Q2": qr[1], "Q3": qr[2]}},
         "run": {"t_end": t_end, "snapshots": 1, "max_steps": 2_000_000}})
 
 
