@@ -4,7 +4,13 @@ Runs a shallow-water dam break through ``continuum.solver.solve`` (the real
 path: ghost cells, CFL control, a posteriori checks) for every solver and
 order at 1e4 and 1e6 cells on one thread, and, when clawpack is importable,
 PyClaw's classic Fortran solver on the same problem in the same run, so the
-ratio is measured on the same machine at the same moment. Prints JSON.
+ratio is measured on the same machine at the same moment. The granular model
+(model "granular") is measured in the same run, for the same solvers, orders
+and cell counts, on a flow that keeps moving through the timed steps (uniform
+flow on the friction slope, every cell moving), and set next to the
+shallow-water figure: the target is granular within a factor 2 of shallow
+water on CPU time (ratio >= 0.5). Prints JSON on stdout and a short table on
+stderr.
 
     python benchmarks/fv_throughput.py [--quick]
 """
@@ -13,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -39,18 +46,86 @@ def dam_break(cells: int, solver: str, order: int, steps: int) -> Case:
     })
 
 
-def mcups(cells: int, solver: str, order: int, steps: int, repeats: int) -> tuple[float, float]:
-    """(best wall-clock Mcups, best CPU-time Mcups): on a shared machine the CPU
-    time says what the code costs, the wall time what a user waits."""
-    solve(dam_break(64, solver, order, 5))  # compile / load the cache outside the timing
-    best_wall = best_cpu = 0.0
+def granular_uniform(cells: int, solver: str, order: int, t_end: float) -> Case:
+    """Uniform granular flow h = 0.05 m, U = 0.5 m/s on the bed slope the friction sets
+    (dz_b/dx = -sin(phi)), the ghost states being the same flow half a cell beyond each end
+    (as continuum.verify_granular.uniform_case, without the inflow perturbation): every
+    cell moves, nothing arrests, the time step is the same at every step."""
+    h, u, length = 0.05, 0.5, 2.0
+
+    def make(boundary, steps_cap):
+        return Case.from_dict({
+            "model": "granular", "name": "benchmark uniform granular flow",
+            "grid": {"x_min": 0.0, "x_max": length, "cells": cells},
+            "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0},
+            "numerics": {"solver": solver, "order": order, "cfl": 0.9},
+            "boundary": boundary,
+            "run": {"t_end": t_end, "snapshots": 1, "max_steps": steps_cap},
+        })
+
+    c = make({"left": "transmissive", "right": "transmissive"}, 1).closure
+    s = c.sin_phi
+    conc = float(c.concentration(np.array([h]), np.array([u]))[0])
+    dx = length / cells
+
+    def ghost(x):
+        zb = -s * x
+        return {"kind": "inflow", "Q1": conc * h + c.c_star * zb, "Q2": h + zb, "Q3": c.alpha_cu * conc * h * u}
+
+    return make({"left": ghost(-0.5 * dx), "right": ghost(length + 0.5 * dx)}, 10_000_000)
+
+
+_GRANULAR_DT_DX: dict = {}
+
+
+def granular_case(cells: int, solver: str, order: int, steps: int) -> Case:
+    """The uniform flow with t_end = steps * dt. dt / dx (the same at every step in a uniform
+    flow) is the first step of a short run on a small grid, once per scheme; the result reports
+    the steps taken and the smallest final U, so a flow that changed or stopped shows."""
+    key = (solver, order)
+    if key not in _GRANULAR_DT_DX:
+        n, first = 200, []
+        solve(granular_uniform(n, solver, order, 0.01), progress=lambda t, *_: first.append(t))
+        _GRANULAR_DT_DX[key] = first[0] / (2.0 / n)
+    return granular_uniform(cells, solver, order, steps * _GRANULAR_DT_DX[key] * (2.0 / cells))
+
+
+def timed(make, cells: int, solver: str, order: int, steps: int, repeats: int, warm):
+    """Best of `repeats` of (wall-clock Mcups, CPU-time Mcups of the whole solve, CPU-time Mcups
+    of the time loop), and the last solution. On a shared machine the CPU time says what the
+    code costs, the wall time what a user waits. The case is built outside the timing. The
+    whole-solve CPU time includes the setup and the final snapshot (a few passes over the grid,
+    noticeable at 1e6 cells and few steps); the loop CPU time is taken from the progress
+    callback, from the end of the first step to the end of the last (steps - 1 steps), so it
+    counts the time steps only, as the wall clock does."""
+    solve(warm)  # compile / load the cache outside the timing
+    best_wall = best_cpu = best_loop = 0.0
+    sol = None
     for _ in range(repeats):
+        case = make(cells, solver, order, steps)
+        marks = []
         cpu0 = time.process_time()
-        sol = solve(dam_break(cells, solver, order, steps))
+        sol = solve(case, progress=lambda *_: marks.append(time.process_time()))
         cpu = time.process_time() - cpu0
         best_wall = max(best_wall, sol.steps * cells / sol.wall_time / 1e6)
         best_cpu = max(best_cpu, sol.steps * cells / cpu / 1e6)
-    return best_wall, best_cpu
+        if len(marks) > 1 and marks[-1] > marks[0]:
+            best_loop = max(best_loop, (len(marks) - 1) * cells / (marks[-1] - marks[0]) / 1e6)
+    return best_wall, best_cpu, best_loop, sol
+
+
+def mcups(cells: int, solver: str, order: int, steps: int, repeats: int) -> tuple[float, float, float]:
+    """Shallow-water dam break: best (wall-clock, whole-solve CPU, time-loop CPU) Mcups."""
+    wall, cpu, loop, _ = timed(dam_break, cells, solver, order, steps, repeats, dam_break(64, solver, order, 5))
+    return wall, cpu, loop
+
+
+def granular_mcups(cells: int, solver: str, order: int, steps: int, repeats: int):
+    """Granular uniform flow: best (wall-clock, whole-solve CPU, time-loop CPU) Mcups, the
+    steps taken and the smallest velocity at the end (the flow must still move)."""
+    wall, cpu, loop, sol = timed(granular_case, cells, solver, order, steps, repeats,
+                                 granular_case(64, solver, order, 5))
+    return wall, cpu, loop, sol.steps, float(sol.final("U").min())
 
 
 def pyclaw_mcups(cells: int, steps: int, repeats: int):
@@ -99,13 +174,15 @@ def main() -> None:
     results = {"unit": "million cell-updates per second, single thread, best of repeats (wall clock)",
                "problem": "shallow-water dam break h = 1 | 0.5", "load_average_1min": os.getloadavg()[0],
                "shallow_water": {}, "shallow_water_cpu_time": {}}
+    sw_loop = {}   # time-loop CPU Mcups, the shallow-water side of the granular comparison
     for solver in SOLVERS:
         for order in (1, 2):
             key = f"{solver}_order{order}"
             for n, s in sizes.items():
-                wall, cpu = mcups(n, solver, order, s, repeats)
+                wall, cpu, loop = mcups(n, solver, order, s, repeats)
                 results["shallow_water"].setdefault(key, {})[str(n)] = round(wall, 2)
                 results["shallow_water_cpu_time"].setdefault(key, {})[str(n)] = round(cpu, 2)
+                sw_loop.setdefault(key, {})[str(n)] = round(loop, 2)
     claw = {str(n): pyclaw_mcups(n, s, repeats) for n, s in sizes.items()}
     if all(v is None for v in claw.values()):
         results["pyclaw_classic"] = "clawpack not importable (pip install clawpack after apt-get install gfortran)"
@@ -125,7 +202,60 @@ def main() -> None:
         r = results["ratio_to_pyclaw_cpu_time"]
         results["targets_on_cpu_time"]["first_order_ge_3x_pyclaw"] = all(
             min(r[f"{s}_order1"].values()) >= 3 for s in SOLVERS)
+    gr = granular(sizes, repeats, args.quick, sw_loop)
+    results["granular"] = gr
+    results["targets_on_cpu_time"]["granular_within_2x_shallow_water"] = all(gr["meets_target"].values())
     print(json.dumps(results, indent=2))
+    table(results)
+
+
+def granular(sizes: dict, repeats: int, quick: bool, sw_loop_cpu: dict) -> dict:
+    """The granular model on the same cell counts, set next to the shallow-water time-loop CPU
+    figures of the same solver and order from this run. At 1e6 cells fewer steps than the
+    shallow water (a granular step costs more), never fewer cells."""
+    steps = {n: s if n < 1_000_000 else (4 if quick else 10) for n, s in sizes.items()}
+    out = {"problem": "granular uniform flow h = 0.05 m, U = 0.5 m/s on the friction slope, "
+                      "inflow ghost states (every cell moving for the whole run)",
+           "unit": "million cell-updates per second, single thread, best of repeats; cpu_time and "
+                   "shallow_water_cpu_time: CPU time of the time loop (progress callback, steps 2..n), "
+                   "cpu_time_whole_solve: CPU time of the whole solve call (as shallow_water_cpu_time above)",
+           "steps_requested": {str(n): s for n, s in steps.items()},
+           "target": "granular cpu_time >= 0.5 x shallow_water_cpu_time of the same solver and order, "
+                     "at every cell count",
+           "cpu_time": {}, "wall_clock": {}, "cpu_time_whole_solve": {}, "steps_taken": {}, "min_final_U": {},
+           "shallow_water_cpu_time": {}, "ratio_to_shallow_water_cpu_time": {}, "meets_target": {}}
+    for solver in SOLVERS:
+        for order in (1, 2):
+            key = f"{solver}_order{order}"
+            for n, s in steps.items():
+                wall, cpu, loop, taken, u_min = granular_mcups(n, solver, order, s, repeats)
+                n = str(n)
+                out["cpu_time"].setdefault(key, {})[n] = round(loop, 3)
+                out["wall_clock"].setdefault(key, {})[n] = round(wall, 3)
+                out["cpu_time_whole_solve"].setdefault(key, {})[n] = round(cpu, 3)
+                out["steps_taken"].setdefault(key, {})[n] = taken
+                out["min_final_U"].setdefault(key, {})[n] = round(u_min, 4)
+                sw = sw_loop_cpu[key][n]
+                out["shallow_water_cpu_time"].setdefault(key, {})[n] = sw
+                out["ratio_to_shallow_water_cpu_time"].setdefault(key, {})[n] = round(loop / sw, 3) if sw > 0 else 0.0
+            out["meets_target"][key] = min(out["ratio_to_shallow_water_cpu_time"][key].values()) >= 0.5
+    return out
+
+
+def table(results: dict) -> None:
+    """Granular against shallow water, CPU time (wall clock in brackets), on stderr."""
+    gr = results["granular"]
+    sw_wall = results["shallow_water"]
+    print("Mcups, CPU time of the time loop (wall clock in brackets)", file=sys.stderr)
+    print(f"{'scheme':16s} {'cells':>8s} {'granular':>20s} {'shallow water':>22s} "
+          f"{'ratio':>6s}  target >= 0.5", file=sys.stderr)
+    for key, vals in gr["cpu_time"].items():
+        for n, cpu in vals.items():
+            sw = gr["shallow_water_cpu_time"][key][n]
+            ratio = gr["ratio_to_shallow_water_cpu_time"][key][n]
+            print(f"{key:16s} {n:>8s} {cpu:9.2f} ({gr['wall_clock'][key][n]:7.2f}) "
+                  f"{sw:10.2f} ({sw_wall[key][n]:8.2f}) {ratio:6.3f}  {'yes' if ratio >= 0.5 else 'NO'}",
+                  file=sys.stderr)
 
 
 if __name__ == "__main__":
