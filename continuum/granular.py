@@ -233,6 +233,9 @@ def jacobian(q, p, a):
             a[r, c] = j[3 * r + c]
 
 
+_SIN_120 = math.sqrt(3.0) / 2.0
+
+
 @nb.njit(cache=True)
 def _cubic_roots(j):
     """Eigenvalues of the 3x3 matrix j (9-tuple) from its characteristic polynomial.
@@ -259,9 +262,12 @@ def _cubic_roots(j):
         arg = 3.0 * Q / (P * r)
         arg = min(1.0, max(-1.0, arg))
         th = math.acos(arg) / 3.0
-        x0 = r * math.cos(th) + s
-        x1 = r * math.cos(th - 2.0 * math.pi / 3.0) + s
-        x2 = r * math.cos(th - 4.0 * math.pi / 3.0) + s
+        # cos(th - 2 pi/3) and cos(th - 4 pi/3) from cos th and sin th: one cos, one sin
+        ct = math.cos(th)
+        st = math.sin(th)
+        x0 = r * ct + s
+        x1 = r * (-0.5 * ct + _SIN_120 * st) + s
+        x2 = r * (-0.5 * ct - _SIN_120 * st) + s
     elif P == 0.0 and Q == 0.0:
         x0 = s
         x1 = s
@@ -307,12 +313,12 @@ def max_abs_speed(q, p):
 
 @nb.njit(cache=True)
 def signal_speeds(ql, qr, p):
-    """Bounds of the wave speeds: extreme eigenvalues of ql, qr and their mean."""
+    """Bounds of the wave speeds: the extreme eigenvalues of ql and qr (Davis). The mean
+    state's eigenvalues are not added: they cost a third of the interface (the cubic roots
+    dominate) and the a posteriori check of the new state's speeds guards the time step."""
     r, a0, a1, a2 = _cubic_roots(_jac(ql, p))
     r, b0, b1, b2 = _cubic_roots(_jac(qr, p))
-    qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
-    r, c0, c1, c2 = _cubic_roots(_jac(qm, p))
-    return min(a0, b0, c0), max(a2, b2, c2)
+    return min(a0, b0), max(a2, b2)
 
 
 @nb.njit(cache=True)

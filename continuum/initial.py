@@ -130,6 +130,13 @@ def _gr_finish(x, h, u, zb, c, params, where: str) -> dict:
     h_max = params["max_flow_depth"]
     if np.any(moving & (h > h_max)):
         raise CaseError(f"{where}.h = {float(h[moving].max())!r} m exceeds parameters.max_flow_depth = {h_max} m")
+    z_rigid = params.get("rigid_base", -1e30)
+    eta = h + zb
+    if np.any(eta < z_rigid) or np.any(moving & (zb < z_rigid - 1e-12 * max(1.0, abs(z_rigid)))):
+        low = float(eta.min()) if np.any(eta < z_rigid) else float(zb[moving].min())
+        name = "free surface" if np.any(eta < z_rigid) else "bed under a moving layer"
+        raise CaseError(f"{where}: the {name} at {low!r} m lies below parameters.rigid_base = {z_rigid} m; "
+                        "allowed: material above the rigid base only")
     return {"h": h, "U": u, "z_b": zb, "C": c}
 
 

@@ -128,6 +128,8 @@ def _gr_check_params(values: Mapping[str, float]) -> None:
         raise CaseError(f"parameters.rest_layer = {values['rest_layer']!r} must be positive (grain diameters)")
     if not 0.0 < values["rest_dilation"] < 1.0:
         raise CaseError(f"parameters.rest_dilation = {values['rest_dilation']!r} is outside the allowed range (0, 1)")
+    if not np.isfinite(values["rigid_base"]):
+        raise CaseError(f"parameters.rigid_base = {values['rigid_base']!r} m must be a finite elevation")
     h_r = values["rest_layer"] * values["d"]
     if not values["max_flow_depth"] > h_r:
         raise CaseError(f"parameters.max_flow_depth = {values['max_flow_depth']!r} m must exceed the resting "

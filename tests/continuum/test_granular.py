@@ -247,12 +247,28 @@ def test_dam_break_from_rest_collapses_conserving_solids(solver, order):
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_pile_below_the_friction_angle_stays_exactly(solver):
+@pytest.mark.parametrize("order", (1, 2))
+def test_pile_below_the_friction_angle_stays_exactly(solver, order):
     case = Case.from_toml(ROOT / "cases" / "granular_pile_below_friction.toml")
-    case = dataclasses.replace(case, numerics=dataclasses.replace(case.numerics, solver=solver, order=1))
+    case = dataclasses.replace(case, numerics=dataclasses.replace(case.numerics, solver=solver, order=order))
     sol = solve(case)
     assert np.abs(sol.fields["U"]).max() == 0.0
     np.testing.assert_allclose(sol.fields["eta"], np.broadcast_to(sol.fields["eta"][0], sol.fields["eta"].shape), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("order", (1, 2))
+def test_pile_above_the_friction_angle_fails_and_stops_below_it(solver, order):
+    from continuum.deposit import deposit_summary
+
+    case = Case.from_toml(ROOT / "cases" / "granular_pile_above_friction.toml")
+    case = dataclasses.replace(case, numerics=dataclasses.replace(case.numerics, solver=solver, order=order))
+    sol = solve(case)
+    dep = deposit_summary(sol, phi_deg=20.0)
+    assert dep["largest_speed_m_s"] > 0.1                 # the 40 deg flanks fail
+    assert dep["at_rest_from_s"] is not None               # and the material stops
+    assert 0.3 < dep["deposit_slope_over_friction"] < 1.0
+    assert dep["solid_mass_relative_error"] < 1e-12
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -143,3 +143,13 @@ def test_cli_bad_closure_file_is_one_line(tmp_path):
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
         "granflow: error: closure.c_star = 0.9 is outside the allowed range (0, 0.74]"]
+
+
+def test_rigid_base_above_the_material_is_refused():
+    case = {"model": "granular", "grid": {"x_min": -0.5, "x_max": 0.5, "cells": 10},
+            "initial": {"kind": "dam_break", "eta_left": 1.2, "eta_right": 1.0},
+            "parameters": {"rigid_base": 1.1}}
+    with pytest.raises(CaseError) as err:
+        Case.from_dict(case).initial_primitive()
+    msg = str(err.value)
+    assert "\n" not in msg and "rigid_base" in msg and "1.0" in msg
