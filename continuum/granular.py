@@ -478,6 +478,23 @@ def admissible(q, p):
 
 
 @nb.njit(cache=True)
+def face_admissible(qf, q0, p):
+    """A second-order face state qf of the cell q0 is usable: admissible, and its velocity
+    no faster than the cell's own speed plus its gravity-wave speed. The reconstruction is
+    linear in (eta, M, Q3), but U = Q3 / (alpha C h) is not: where the face's layer is
+    nearly empty (C h -> 0) a bounded Q3 gives an unbounded U, and such a face would feed
+    the Riemann solvers speeds the cell never had."""
+    if not admissible(qf, p):
+        return False
+    h0, w0, r0 = _recover(q0, p)
+    hf, wf, rf = _recover(qf, p)
+    a = p[P_ALPHA]
+    u0 = abs(q0[2]) * _inv_w(w0, p[P_WEPS]) / a
+    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / a
+    return uf <= 2.0 * u0 + math.sqrt(p[P_G] * max(h0, hf))
+
+
+@nb.njit(cache=True)
 def _friction(q, p, dt):
     """|Q3| after the Coulomb friction over dt, by backward Euler: x + dt g sin(phi) W(x) = |Q3|.
 

@@ -13,7 +13,7 @@ abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength
 bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
 strength) for at most one linearly degenerate field across an interface (HLLEM);
 dissipation_jump(ql, qr, p); to_reconstruction(q, p) / from_reconstruction(w, p);
-admissible(q, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
+admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
 predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
 jacobian(q, p, a) fills a 3x3 array (off the hot path).
 """
@@ -154,6 +154,15 @@ def predictor_source(model, q_before, q_after, p, dt):
     if model == GRANULAR:
         return gr.predictor_source(q_before, q_after, p, dt)
     return q_after
+
+
+@nb.njit(cache=True)
+def face_admissible(model, qf, q0, p):
+    """Whether a reconstructed or predicted face state qf of cell q0 may be used (else the cell
+    falls back to first order)."""
+    if model == GRANULAR:
+        return gr.face_admissible(qf, q0, p)
+    return admissible(model, qf, p)
 
 
 @nb.njit(cache=True)

@@ -127,7 +127,7 @@ def _faces(model, limiter, wm, w0, wp, q0, p, half, half_dt):
     s2 = 0.5 * limited_slope(limiter, w0[2] - wm[2], wp[2] - w0[2])
     ql = mt.from_reconstruction(model, (w0[0] - s0, w0[1] - s1, w0[2] - s2), p)
     qr = mt.from_reconstruction(model, (w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
-    if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
+    if not (mt.face_admissible(model, ql, q0, p) and mt.face_admissible(model, qr, q0, p)):
         return q0, q0
     # Hancock predictor: both faces move by the cell's own jump over dt/2, with the
     # stiff source (friction) over dt/2, so a friction-held flow stays held.
@@ -136,7 +136,7 @@ def _faces(model, limiter, wm, w0, wp, q0, p, half, half_dt):
                              p, half_dt)
     qr = mt.predictor_source(model, qr, (qr[0] - half * a[0], qr[1] - half * a[1], qr[2] - half * a[2]),
                              p, half_dt)
-    if not (mt.admissible(model, ql, p) and mt.admissible(model, qr, p)):
+    if not (mt.face_admissible(model, ql, q0, p) and mt.face_admissible(model, qr, q0, p)):
         return q0, q0
     return ql, qr
 
