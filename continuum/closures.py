@@ -39,6 +39,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from continuum.errors import CaseError
+from granflow_io import write_text
 
 FORMAT = "granflow.closure/1"
 UNITS = {"c_star": "1", "e1": "1", "alpha_cu": "1", "beta_cu": "1",
@@ -212,11 +213,7 @@ class Closure:
         return cls.from_mapping(data, source=str(path))
 
     def write_json(self, path: str | Path) -> Path:
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_json_dict(), indent=2))
-        tmp.replace(path)
-        return path
+        return write_text(path, json.dumps(self.to_json_dict(), indent=2))
 
 
 def closure_dict(closure: Closure) -> dict:

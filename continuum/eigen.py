@@ -20,13 +20,13 @@ eigenvalues are closer than 1e-6 |lambda|_max.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from continuum.closures import Closure
+from granflow_io import save_figure, write_csv, write_text
 
 FROUDE = np.linspace(0.0, 5.0, 101)
 THESIS_D_OVER_H = (0.0025, 0.0075)
@@ -105,10 +105,8 @@ def summary(table: pd.DataFrame) -> str:
 def _atomic_fig(fig, path: Path) -> None:
     import matplotlib.pyplot as plt
 
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    save_figure(fig, path, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def write_eigen_report(table: pd.DataFrame, out_dir: str | Path, closure: Closure | None = None) -> Path:
@@ -120,9 +118,7 @@ def write_eigen_report(table: pd.DataFrame, out_dir: str | Path, closure: Closur
     closure = closure or Closure()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / "eigen.csv.tmp"
-    table.to_csv(tmp, index=False)
-    os.replace(tmp, out / "eigen.csv")
+    write_csv(table, out / "eigen.csv", index=False)
 
     # figures like thesis 4.6 / 4.7: the three eigenvalues against Fr at the thesis's d/h
     fig, axes = plt.subplots(1, len(THESIS_D_OVER_H), figsize=(11, 4), sharey=False)
@@ -172,7 +168,4 @@ numpy.linalg.eigvals. Fr from {frs.min():g} to {frs.max():g} ({len(frs)} values)
 Files: `eigen.csv` (every state), `eigenvalues_vs_froude.png` (d/h = 0.0025 and 0.0075, like the
 thesis's figures 4.6 and 4.7), `hyperbolicity_map.png` (smallest gap between eigenvalues over the map).
 """
-    tmp = out / "eigen.md.tmp"
-    tmp.write_text(text)
-    os.replace(tmp, out / "eigen.md")
-    return out / "eigen.md"
+    return write_text(out / "eigen.md", text)

@@ -1,7 +1,6 @@
 """Figures of a Solution: profiles at several times and x-t maps of every field."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from continuum.solution import Solution  # noqa: E402
+from granflow_io import save_figure  # noqa: E402
 
 UNITS = {"h": "m", "u": "m/s", "U": "m/s", "b": "m", "eta": "m", "z_b": "m", "C": "-"}
 
@@ -46,9 +46,7 @@ def plot_evolution(solution: Solution, out_dir: str | Path, title: str = "") -> 
 
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(path.stem + ".tmp.png")
     fig.tight_layout()
-    fig.savefig(tmp, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
     return path

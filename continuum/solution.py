@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
 import h5py
 import numpy as np
+
+from granflow_io import atomic_path
 
 
 @dataclass(frozen=True)
@@ -33,27 +34,21 @@ class Solution:
         """Write to a temporary name in the same folder, then rename."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        try:
-            with h5py.File(tmp, "w") as f:
-                f.create_dataset("x", data=self.x)
-                f.create_dataset("t", data=self.t)
-                for name, data in self.fields.items():
-                    f.create_dataset(name, data=data, compression="gzip", compression_opts=4)
-                f.attrs["case"] = self.case_json
-                f.attrs["scheme"] = self.scheme
-                f.attrs["cells"] = self.cells
-                f.attrs["steps"] = self.steps
-                f.attrs["rejected_steps"] = self.rejected_steps
-                f.attrs["wall_time_s"] = self.wall_time
-                f.attrs["conservation_error"] = json.dumps(dict(self.conservation_error))
-                f.attrs["removed_volume"] = self.removed_volume
-                f.attrs["extra"] = json.dumps(dict(self.extra))
-                f.attrs["units"] = "SI: x m, t s, depths and elevations m, velocities m/s"
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
+        with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+            f.create_dataset("x", data=self.x)
+            f.create_dataset("t", data=self.t)
+            for name, data in self.fields.items():
+                f.create_dataset(name, data=data, compression="gzip", compression_opts=4)
+            f.attrs["case"] = self.case_json
+            f.attrs["scheme"] = self.scheme
+            f.attrs["cells"] = self.cells
+            f.attrs["steps"] = self.steps
+            f.attrs["rejected_steps"] = self.rejected_steps
+            f.attrs["wall_time_s"] = self.wall_time
+            f.attrs["conservation_error"] = json.dumps(dict(self.conservation_error))
+            f.attrs["removed_volume"] = self.removed_volume
+            f.attrs["extra"] = json.dumps(dict(self.extra))
+            f.attrs["units"] = "SI: x m, t s, depths and elevations m, velocities m/s"
         return path
 
     @classmethod

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import os
 import time
 from pathlib import Path
 
@@ -22,6 +21,7 @@ from continuum.cases import Case
 from continuum.errors import CaseError, NumericalFailure
 from continuum.riemann import SOLVERS
 from continuum.solver import solve
+from granflow_io import save_figure, write_csv, write_text
 
 SCHEMES = [(s, o) for s in SOLVERS for o in (1, 2)]
 
@@ -176,8 +176,7 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
     out.mkdir(parents=True, exist_ok=True)
     parts = ["## Granular mobile-bed model\n"]
     if stress is not None:
-        stress.to_csv(out / "granular_stress.csv.tmp", index=False)
-        os.replace(out / "granular_stress.csv.tmp", out / "granular_stress.csv")
+        write_csv(stress, out / "granular_stress.csv", index=False)
         counts = stress.groupby(["solver", "order", "outcome"]).size().unstack(fill_value=0).reset_index()
         parts.append("### Stress matrix (d/h 1e-4..0.1, Fr 0..10, bed slope 0..45 deg, phi 10..40 deg, "
                      "h = 1e-9 m, U = 0, C = C*)\n")
@@ -187,8 +186,7 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
             parts.append(f"\nLargest solid-mass error over the stable runs: {stable.solid_mass_error.max():.2e}. "
                          "Full table: `granular_stress.csv`.\n")
     if conv is not None:
-        conv.to_csv(out / "granular_convergence.csv.tmp", index=False)
-        os.replace(out / "granular_convergence.csv.tmp", out / "granular_convergence.csv")
+        write_csv(conv, out / "granular_convergence.csv", index=False)
         fig, axes = plt.subplots(1, conv.problem.nunique(), figsize=(11, 4.2))
         axes = np.atleast_1d(axes)
         for ax, (problem, grp) in zip(axes, conv.groupby("problem")):
@@ -200,9 +198,8 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
             ax.set_ylabel("L1 error of eta [m^2]")
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=7)
-        fig.savefig(out / "granular_error_vs_time.tmp.png", dpi=110, bbox_inches="tight")
+        save_figure(fig, out / "granular_error_vs_time.png", dpi=110, bbox_inches="tight")
         plt.close(fig)
-        os.replace(out / "granular_error_vs_time.tmp.png", out / "granular_error_vs_time.png")
         parts.append("### Self-convergence and error against run time\n")
         cols = ["problem", "solver", "order", "cells", "L1_eta", "wall_time_s", "note"]
         parts.append(conv[[c for c in cols if c in conv]].to_string(index=False))
@@ -211,6 +208,4 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
                      "break, / (h x length) for the uniform flow):\n")
         parts.append(cheapest(conv, scale).to_string(index=False))
     text = "\n".join(parts) + "\n"
-    (out / "granular.md.tmp").write_text(text)
-    os.replace(out / "granular.md.tmp", out / "granular.md")
-    return out / "granular.md"
+    return write_text(out / "granular.md", text)

@@ -1,7 +1,6 @@
 """Write the verification results as a report a user can act on: report.md, CSV tables, PNG plots."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -12,27 +11,14 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from continuum.verify import RIEMANN_PROBLEMS, VerificationResults  # noqa: E402
+from granflow_io import save_figure, write_csv, write_text  # noqa: E402
 
 ERROR_TIME_PROBLEM = RIEMANN_PROBLEMS[0].name
 
 
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def _atomic_csv(df: pd.DataFrame, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    df.to_csv(tmp, index=False)
-    os.replace(tmp, path)
-
-
 def _atomic_fig(fig, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    save_figure(fig, path, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    os.replace(tmp, path)
 
 
 def _label(solver: str, order: int) -> str:
@@ -116,13 +102,13 @@ def _md_table(df: pd.DataFrame, floatfmt: str = "{:.3g}") -> str:
 def write_report(results: VerificationResults, out_dir: str | Path) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    _atomic_csv(results.riemann, out / "riemann_errors.csv")
-    _atomic_csv(results.leveque, out / "leveque_errors.csv")
-    _atomic_csv(results.lake, out / "lake_at_rest.csv")
-    _atomic_csv(results.convergence, out / "convergence.csv")
-    _atomic_csv(results.bed_step, out / "bed_step_agreement.csv")
+    write_csv(results.riemann, out / "riemann_errors.csv", index=False)
+    write_csv(results.leveque, out / "leveque_errors.csv", index=False)
+    write_csv(results.lake, out / "lake_at_rest.csv", index=False)
+    write_csv(results.convergence, out / "convergence.csv", index=False)
+    write_csv(results.bed_step, out / "bed_step_agreement.csv", index=False)
     cheap = cheapest_schemes(results.riemann)
-    _atomic_csv(cheap, out / "cheapest_scheme.csv")
+    write_csv(cheap, out / "cheapest_scheme.csv", index=False)
     _plot_error_time(results.riemann, out / "error_vs_time.png")
     _plot_convergence(results.convergence, out / "convergence.png")
     _plot_riemann(out / "riemann_problems.png")
@@ -190,5 +176,5 @@ between schemes, not as absolute figures.
 
         section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence)
         text += "\n" + section.read_text()
-    _atomic_text(out / "report.md", text)
+    write_text(out / "report.md", text)
     return out / "report.md"

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +41,7 @@ import numpy as np
 
 from dem import kernels
 from dem.particles import ParticleFrames
+from granflow_io import atomic_path
 
 STRESS_COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")
 C3D_STAR = 0.74
@@ -212,27 +212,21 @@ class FieldMap:
     def save(self, path) -> Path:
         """Write ``fields.h5`` (temporary name, then rename)."""
         path = Path(path)
-        tmp = Path(str(path) + ".tmp")
-        try:
-            with h5py.File(tmp, "w") as f:
-                f.attrs["format"] = FORMAT
-                f.attrs["frames_used"] = self.n_frames
-                f.attrs["averaging_window"] = np.asarray(self.time_window, dtype=float)
-                f.attrs["y_window"] = np.asarray(self.y_window, dtype=float)
-                f.attrs["scene"] = json.dumps(dict(self.scene), sort_keys=True)
-                f.attrs["geometry"] = json.dumps(self.geometry.__dict__)
-                f.attrs["meta"] = json.dumps(dict(self.meta), sort_keys=True, default=float)
-                f.create_dataset("x_edges", data=self.x_edges)
-                f.create_dataset("z_edges", data=self.z_edges)
-                f.create_dataset("block_time", data=self.block_time)
-                for name, a in self.fields.items():
-                    f.create_dataset(name, data=a)
-                    f.create_dataset(name + "_stderr", data=self.stderr[name])
-                    f.create_dataset("blocks/" + name, data=self.blocks[name])
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+            f.attrs["format"] = FORMAT
+            f.attrs["frames_used"] = self.n_frames
+            f.attrs["averaging_window"] = np.asarray(self.time_window, dtype=float)
+            f.attrs["y_window"] = np.asarray(self.y_window, dtype=float)
+            f.attrs["scene"] = json.dumps(dict(self.scene), sort_keys=True)
+            f.attrs["geometry"] = json.dumps(self.geometry.__dict__)
+            f.attrs["meta"] = json.dumps(dict(self.meta), sort_keys=True, default=float)
+            f.create_dataset("x_edges", data=self.x_edges)
+            f.create_dataset("z_edges", data=self.z_edges)
+            f.create_dataset("block_time", data=self.block_time)
+            for name, a in self.fields.items():
+                f.create_dataset(name, data=a)
+                f.create_dataset(name + "_stderr", data=self.stderr[name])
+                f.create_dataset("blocks/" + name, data=self.blocks[name])
         return path
 
     @classmethod

@@ -1,7 +1,6 @@
 """PNG figures of one run's analysis (matplotlib, Agg backend; files only, no display)."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -13,13 +12,12 @@ import numpy as np  # noqa: E402
 from dem.fields import FieldMap  # noqa: E402
 from dem.measures import Coefficients  # noqa: E402
 from dem.rheology import f0_model, mu_model  # noqa: E402
+from granflow_io import save_figure  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=110, bbox_inches="tight")
+    save_figure(fig, path, dpi=110, bbox_inches="tight")
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 

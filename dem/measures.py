@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -46,6 +45,7 @@ from typing import Mapping
 import numpy as np
 
 from dem.fields import FieldMap
+from granflow_io import write_text
 
 FORMAT = "granflow.coefficients/1"
 PLATEAU_VERDICT = "too narrow for a centre plateau"
@@ -258,14 +258,7 @@ class Coefficients:
     def save(self, path) -> Path:
         """Write ``coefficients.json`` (temporary name, then rename)."""
         path = Path(path)
-        tmp = Path(str(path) + ".tmp")
-        try:
-            tmp.write_text(json.dumps(self.to_dict(), indent=1, sort_keys=False, allow_nan=False) + "\n")
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
-        return path
+        return write_text(path, json.dumps(self.to_dict(), indent=1, sort_keys=False, allow_nan=False) + "\n")
 
     @classmethod
     def load(cls, path) -> "Coefficients":

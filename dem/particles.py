@@ -41,6 +41,8 @@ from typing import Iterator, NamedTuple
 import h5py
 import numpy as np
 
+from granflow_io import atomic_path, temporary_path
+
 FORMAT = "granflow.particles/1"
 
 
@@ -82,7 +84,7 @@ class ParticleWriter:
 
     def __init__(self, path, *, ids, radius, types, scene_json, lammps_version, with_stress=False):
         self.path = Path(path)
-        self.tmp_path = Path(str(self.path) + ".tmp")
+        self.tmp_path = temporary_path(self.path)
         ids = np.asarray(ids, dtype=np.int64).reshape(-1)
         radius = np.asarray(radius, dtype=np.float64).reshape(-1)
         types = np.asarray(types, dtype=np.int32).reshape(-1)
@@ -165,6 +167,8 @@ class ParticleWriter:
         self._h5.attrs["complete"] = True
         self._h5.close()
         self._closed = True
+        # Written incrementally across append() calls, so the file cannot sit inside one
+        # granflow_io.atomic_path block; the same temporary name and rename, by hand.
         os.replace(self.tmp_path, self.path)
         return self.path
 
@@ -239,7 +243,7 @@ class ParticleFrames:
         """Open ``particles.h5``; raises :class:`ParticleDataError` (one line) if unusable."""
         path = Path(path)
         if not path.exists():
-            tmp = Path(str(path) + ".tmp")
+            tmp = temporary_path(path)
             hint = " (only an unfinished .tmp file exists: the writing run did not complete)" if tmp.exists() else ""
             raise ParticleDataError(f"{path}: no such particle file{hint}")
         try:
@@ -513,24 +517,18 @@ def write_lammps_dump(path, frames: ParticleFrames, *, start=0, stop=None, strid
     the ``ITEM: TIME`` block, which MDAnalysis 2.10's dump parser rejects.
     """
     path = Path(path)
-    tmp = Path(str(path) + ".tmp")
     box = frames.box
-    try:
-        with open(tmp, "w") as fh:
-            for fr in frames.iter_frames(start, stop, stride):
-                b = box if box is not None else np.stack(
-                    [fr.position.min(axis=0) - frames.radius.max(), fr.position.max(axis=0) + frames.radius.max()],
-                    axis=1)
-                fh.write((f"ITEM: TIME\n{float(fr.time)!r}\n" if with_time else "") + f"ITEM: TIMESTEP\n{fr.step}\n"
-                         + f"ITEM: NUMBER OF ATOMS\n{frames.n_particles}\n"
-                         "ITEM: BOX BOUNDS ff pp ff\n")
-                for k in range(3):
-                    fh.write(f"{float(b[k, 0])!r} {float(b[k, 1])!r}\n")
-                fh.write("ITEM: ATOMS id type x y z vx vy vz radius\n")
-                rows = np.column_stack([frames.ids, frames.types, fr.position, fr.velocity, frames.radius])
-                np.savetxt(fh, rows, fmt=["%d", "%d"] + ["%.17g"] * 7)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "w") as fh:
+        for fr in frames.iter_frames(start, stop, stride):
+            b = box if box is not None else np.stack(
+                [fr.position.min(axis=0) - frames.radius.max(), fr.position.max(axis=0) + frames.radius.max()],
+                axis=1)
+            fh.write((f"ITEM: TIME\n{float(fr.time)!r}\n" if with_time else "") + f"ITEM: TIMESTEP\n{fr.step}\n"
+                     + f"ITEM: NUMBER OF ATOMS\n{frames.n_particles}\n"
+                     "ITEM: BOX BOUNDS ff pp ff\n")
+            for k in range(3):
+                fh.write(f"{float(b[k, 0])!r} {float(b[k, 1])!r}\n")
+            fh.write("ITEM: ATOMS id type x y z vx vy vz radius\n")
+            rows = np.column_stack([frames.ids, frames.types, fr.position, fr.velocity, frames.radius])
+            np.savetxt(fh, rows, fmt=["%d", "%d"] + ["%.17g"] * 7)
     return path

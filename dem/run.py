@@ -33,6 +33,7 @@ from dem.lammps_session import LammpsError, clean_message, lammps_version, mpich
 from dem.overlaps import max_overlap
 from dem.scene import GRAVITY, Scene
 from dem.steady import ACCELERATING, ARRESTED, STEADY, SteadyMonitor
+from granflow_io import temporary_path, write_text
 
 VERDICTS = ("steady", "arrested", "accelerating", "not_steady", "too_soft", "timestep_unsafe")
 
@@ -80,7 +81,7 @@ def run_scene(scene: Scene, out_dir: Path, np: int = 1, progress: bool = True,
 def _relaunch(scene: Scene, out_dir: Path, np: int, progress: bool, resume: bool) -> RunRecord:
     """Run this module under the wheel's mpiexec; every rank runs LAMMPS, rank 0 writes files."""
     scene_file = out_dir / "scene.json"
-    _write_atomic(scene_file, scene.to_json())
+    write_text(scene_file, scene.to_json())
     mpiexec = Path(sys.executable).parent / "mpiexec"
     if not mpiexec.exists():
         mpiexec = mpich_file("bin/mpiexec")
@@ -97,12 +98,6 @@ def _relaunch(scene: Scene, out_dir: Path, np: int, progress: bool, resume: bool
         raise LammpsError(reason.replace("granflow-worker: ", "") or f"mpiexec exited {proc.returncode}")
     record = json.loads((out_dir / "run.json").read_text())
     return RunRecord(**record)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 class _Runner:
@@ -226,7 +221,7 @@ class _Runner:
             n_frames=frames, lammps_version=self.version, ranks=int(self.lmp.extract_setting("world_size")),
             particles=particles, phases=self.phases, warnings=self.warnings, steady_test=trends)
         if self.rank == 0:
-            _write_atomic(self.out / "run.json", record.to_json())
+            write_text(self.out / "run.json", record.to_json())
             self._say(f"[done] verdict {verdict}: {reason}")
         return record
 
@@ -396,13 +391,15 @@ class _Runner:
         if self.rank == 0:
             restart_dir.mkdir(parents=True, exist_ok=True)
         name = restart_dir / f"{next_phase}.restart"
-        tmp = restart_dir / f"{next_phase}.restart.tmp"
+        tmp = temporary_path(name)
+        # Every MPI rank takes part in LAMMPS's write_restart, but only rank 0 may rename,
+        # so this cannot be one granflow_io.atomic_path block run on all ranks.
         self.cmd(f"write_restart {tmp}\n")
         if self.rank == 0:
             os.replace(tmp, name)
             state = {"file": str(name), "next": next_phase, "tilt": tilt, "step": self.step,
                      "scene_id": self.scene.id, "phases": self.phases}
-            _write_atomic(restart_dir / "state.json", json.dumps(state, indent=2))
+            write_text(restart_dir / "state.json", json.dumps(state, indent=2))
 
     def _load_state(self, restart_dir: Path):
         path = restart_dir / "state.json"

@@ -7,6 +7,7 @@ from pathlib import Path
 from dem import preflight
 from dem.inputs import render
 from dem.scene import Scene
+from granflow_io import write_text
 
 
 def register(group) -> None:
@@ -33,9 +34,7 @@ def input_command(args) -> int:
     preflight.check(scene)
     text = render(scene)
     if args.output:
-        tmp = args.output.with_name(args.output.name + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(args.output)
+        write_text(args.output, text)
     else:
         sys.stdout.write(text)
     return 0

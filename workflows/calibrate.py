@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from dem.scene import GRAVITY
+from granflow_io import write_text
 
 FORMAT = "granflow.closure/1"
 RELATION = "C = C* E1 / (E1 + alpha_cu Fr d / h)"
@@ -291,9 +291,7 @@ def calibrate(campaign_dir, output=None, *, target_width: float | None = None, t
     if output is not None:
         output = Path(output)
         output.parent.mkdir(parents=True, exist_ok=True)
-        tmp = output.with_name(output.name + ".tmp")
-        tmp.write_text(json.dumps(closure, indent=1, allow_nan=False) + "\n")
-        os.replace(tmp, output)
+        write_text(output, json.dumps(closure, indent=1, allow_nan=False) + "\n")
         if figures:
             from workflows.report import plot_calibration
             plot_calibration(closure, output.parent)

@@ -52,6 +52,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from dem.scene import _SECTIONS, Scene, SceneError
+from granflow_io import atomic_path, temporary_path, write_csv, write_text
 
 FORMAT = "granflow.campaign/1"
 EXECUTORS = ("local", "dask", "mpi")
@@ -191,12 +192,6 @@ class Campaign:
 
 # --------------------------------------------------------------------------- job state
 
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def job_state(job_dir: Path) -> dict:
     """{"status": "done" | "failed" | "pending", ...} from the job's files only."""
     marker = Path(job_dir) / "job.json"
@@ -223,7 +218,7 @@ def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None) -> dict:
         state = {"status": "failed", "reason": f"{type(exc).__name__}: {message}",
                  "traceback": traceback.format_exc(limit=5)}
     state.update(job=job.name, wall_time=time.time() - t0, finished=time.time())
-    _write_atomic(job / "job.json", json.dumps(state, indent=1, sort_keys=True))
+    write_text(job / "job.json", json.dumps(state, indent=1, sort_keys=True))
     return state
 
 
@@ -259,7 +254,10 @@ def _analyse(scene: Scene, run_dir: Path, out: Path, options: dict) -> None:
     mspec = measures.MeasureSpec(**{k: options[k] for k in ("velocity_threshold", "surface_fraction",
                                                              "plateau_tolerance") if k in options})
     rspec = rheology.RheologySpec(**({"c_star": options["c_star"]} if "c_star" in options else {}))
-    tmp = out.with_name(out.name + ".tmp")
+    # A whole folder, not one file: the old folder has to be removed before the rename and a
+    # failed analysis leaves its temporary folder for the next attempt to clear, so this stays
+    # outside granflow_io.atomic_path (which renames and unlinks single files).
+    tmp = temporary_path(out)
     shutil.rmtree(tmp, ignore_errors=True)
     analyze(run_dir, tmp, bin_spec=bin_spec, measure_spec=mspec, rheology_spec=rspec, figures=True)
     shutil.rmtree(out, ignore_errors=True)
@@ -329,13 +327,13 @@ def prepare(campaign: Campaign, out: Path) -> list[Path]:
         job = out / "jobs" / scene.id
         job.mkdir(exist_ok=True)
         if not (job / "scene.toml").exists():
-            _write_atomic(job / "scene.toml", scene.to_toml())
+            write_text(job / "scene.toml", scene.to_toml())
         dirs.append(job)
     points = {s.id: p for s, p in zip(scenes, campaign.points())} if len(scenes) == len(campaign.points()) else {}
     meta = {"format": FORMAT, "name": campaign.name, "mode": campaign.mode, "ranks": campaign.ranks,
             "sweep": {k: list(v) for k, v in campaign.sweep.items()}, "analysis": campaign.analysis,
             "jobs": [s.id for s in scenes], "points": points}
-    _write_atomic(out / "campaign.json", json.dumps(meta, indent=1))
+    write_text(out / "campaign.json", json.dumps(meta, indent=1))
     return dirs
 
 
@@ -373,7 +371,7 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
                         state = fut.result()
                     except Exception as exc:  # noqa: BLE001 -- a worker that died: record it, go on
                         state = {"status": "failed", "reason": f"worker lost: {type(exc).__name__}: {exc}"}
-                        _write_atomic(job / "job.json", json.dumps(state, indent=1))
+                        write_text(job / "job.json", json.dumps(state, indent=1))
                     durations.append(state.get("wall_time") or (time.time() - t0))
                     if state["status"] == "done":
                         done.append(job.name)
@@ -445,13 +443,8 @@ def write_results(out: Path) -> Path:
 
     out = Path(out)
     df = results_table(out)
-    csv = out / "results.csv"
-    tmp = csv.with_name(csv.name + ".tmp")
-    df.to_csv(tmp, index=False)
-    os.replace(tmp, csv)
-    h5 = out / "results.h5"
-    tmp = h5.with_name(h5.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
+    csv = write_csv(df, out / "results.csv", index=False)
+    with atomic_path(out / "results.h5") as tmp, h5py.File(tmp, "w") as f:
         f.attrs["format"] = "granflow.results/1"
         f.attrs["columns"] = json.dumps(list(df.columns))
         for col in df.columns:
@@ -461,7 +454,6 @@ def write_results(out: Path) -> Path:
             else:
                 f[col] = np.array(["" if v is None or (isinstance(v, float) and math.isnan(v)) else str(v)
                                    for v in series], dtype=h5py.string_dtype())
-    os.replace(tmp, h5)
     return csv
 
 

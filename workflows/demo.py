@@ -20,12 +20,13 @@ numbers show the pipeline working, not the material.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 from typing import Callable
+
+from granflow_io import write_text
 
 ROOT = Path(__file__).resolve().parent.parent
 CAMPAIGNS = ROOT / "campaigns"
@@ -274,10 +275,8 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
 
     t0 = time.perf_counter()
     timing["total before the report"] = time.perf_counter() - t_all
-    tmp = out / "timing.json.tmp"
-    tmp.write_text(json.dumps({**timing, "jobs_done": len(run.done) + len(run.skipped),
-                               "jobs_failed": len(run.failed)}, indent=1))
-    os.replace(tmp, out / "timing.json")
+    write_text(out / "timing.json", json.dumps({**timing, "jobs_done": len(run.done) + len(run.skipped),
+                                                "jobs_failed": len(run.failed)}, indent=1))
     report = write_report(out)
     log(f"report written in {time.perf_counter() - t0:.1f} s; total {time.perf_counter() - t_all:.0f} s")
     if failures:

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from granflow_io import save_figure, write_text
+
 
 def _plt():
     import matplotlib
@@ -152,10 +154,8 @@ def _points(ax, x, y, err, steady):
 
 def _save(fig, path: Path) -> Path:
     plt = _plt()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=90)
+    save_figure(fig, path, dpi=90)
     plt.close(fig)
-    os.replace(tmp, path)
     return path
 
 
@@ -254,11 +254,7 @@ def write_report(folder, out=None) -> Path:
         md += ["## Run times", "", "| stage | wall time (s) |", "|---|---|"]
         md += [f"| {k} | {val:.1f} |" for k, val in t.items() if isinstance(val, (int, float))]
         md += [""]
-    path = out / "report.md"
-    tmp = path.with_name("report.md.tmp")
-    tmp.write_text("\n".join(md) + "\n")
-    os.replace(tmp, path)
-    return path
+    return write_text(out / "report.md", "\n".join(md) + "\n")
 
 
 def _rel(p: Path, out: Path) -> str:
