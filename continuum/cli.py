@@ -51,7 +51,15 @@ def _run(args) -> int:
     summary = {"solution": str(path), "steps": solution.steps, "rejected_steps": solution.rejected_steps,
                "wall_time_s": round(solution.wall_time, 4),
                "conservation_error": solution.conservation_error}
-    print(json.dumps(summary, indent=2))
+    if case.spec.uses_closure:
+        from continuum.deposit import deposit_summary
+
+        summary["deposit"] = deposit_summary(solution, phi_deg=case.parameter_values["phi"])
+    text = json.dumps(summary, indent=2)
+    from granflow_io.atomic import write_text
+
+    write_text(args.out / "summary.json", text + "\n")
+    print(text)
     return 0
 
 

@@ -21,6 +21,7 @@ from continuum.cases import Case
 from continuum.errors import CaseError, NumericalFailure
 from continuum.riemann import SOLVERS
 from continuum.solver import solve
+from continuum.verify_report import _md_table
 from granflow_io import save_figure, write_csv, write_text
 
 SCHEMES = [(s, o) for s in SOLVERS for o in (1, 2)]
@@ -43,6 +44,8 @@ def stress_case(d_over_h: float, froude: float, slope: float, phi: float, solver
         "boundary": {"left": "wall", "right": "wall"},
         "run": {"t_end": t_end, "snapshots": 1, "max_steps": 20 * steps},
         "closure": {"phi": phi},
+        # the erodible bed ends at its lowest point: a horizontal rigid base there
+        "parameters": {"rigid_base": -math.sin(math.radians(slope)) * (0.2 - dx)},
     })
 
 
@@ -119,7 +122,7 @@ def _coarsen(fine: np.ndarray, factor: int) -> np.ndarray:
 
 
 def self_convergence(problems=("dam break", "perturbed uniform flow"), cells=(100, 200, 400, 800, 1600),
-                     reference_cells=3200, schemes=SCHEMES, reference=("osher", 1), progress=None) -> pd.DataFrame:
+                     reference_cells=3200, schemes=SCHEMES, reference=("hllem", 2), progress=None) -> pd.DataFrame:
     """L1 error of eta against a fine run (coarsened by averaging), and the wall time."""
     makers = {"dam break": dam_break_case, "perturbed uniform flow": uniform_case}
     rows = []
@@ -180,7 +183,10 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
         counts = stress.groupby(["solver", "order", "outcome"]).size().unstack(fill_value=0).reset_index()
         parts.append("### Stress matrix (d/h 1e-4..0.1, Fr 0..10, bed slope 0..45 deg, phi 10..40 deg, "
                      "h = 1e-9 m, U = 0, C = C*)\n")
-        parts.append(counts.to_string(index=False))
+        parts.append(_md_table(counts))
+        parts.append("\nA failed case stopped with a message naming the time and the cell (most: `run.max_steps` "
+                     "reached, a time step collapsed in a flow metres deep hitting the walls of the 0.2 m box); "
+                     "a refused one was rejected before the run with a one-line error.\n")
         stable = stress[stress.outcome == "stable"]
         if not stable.empty:
             parts.append(f"\nLargest solid-mass error over the stable runs: {stable.solid_mass_error.max():.2e}. "
@@ -201,11 +207,15 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
         save_figure(fig, out / "granular_error_vs_time.png", dpi=110, bbox_inches="tight")
         plt.close(fig)
         parts.append("### Self-convergence and error against run time\n")
-        cols = ["problem", "solver", "order", "cells", "L1_eta", "wall_time_s", "note"]
-        parts.append(conv[[c for c in cols if c in conv]].to_string(index=False))
-        scale = SCALE
+        parts.append("L1 error of eta [m^2] against a fine HLLEM second-order run (1600 cells in the quick report, 3200 in the full one) (plot: "
+                     "`granular_error_vs_time.png`; wall times in `granular_convergence.csv`):\n")
+        piv = conv.pivot_table(index=["problem", "solver", "order"], columns="cells", values="L1_eta").reset_index()
+        piv.columns = [str(c) for c in piv.columns]
+        parts.append(_md_table(piv))
         parts.append("\nCheapest scheme per relative L1 target (error / (step height x domain) for the dam "
-                     "break, / (h x length) for the uniform flow):\n")
-        parts.append(cheapest(conv, scale).to_string(index=False))
+                     "break, / (h x length) for the uniform flow), i.e. which scheme to choose for 1 % and "
+                     "0.1 % accuracy:\n")
+        parts.append(_md_table(cheapest(conv, SCALE)))
+        parts.append("\nWall times are single measurements on a shared machine: read them as ratios.\n")
     text = "\n".join(parts) + "\n"
     return write_text(out / "granular.md", text)
