@@ -104,6 +104,15 @@ def intermediate_field(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
+def momentum_reverses(model, ql, qr, p):
+    """Whether the straight path from ql to qr crosses a singular rest state (granular: the
+    momentum changes sign, as against a wall); the Osher solver then falls back to Rusanov."""
+    if model == GRANULAR:
+        return ql[2] * qr[2] < 0.0
+    return False
+
+
+@nb.njit(cache=True)
 def bed_jump(model, ql, qr, p):
     """Bed-step strength across (ql, qr) for the Osher solver (granular model; 0 otherwise)."""
     if model == GRANULAR:

@@ -88,6 +88,10 @@ def _rusanov(model, ql, qr, fl, fr, p):
 def _osher(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
+    if mt.momentum_reverses(model, ql, qr, p):
+        # along the straight path the momentum passes through zero, where a granular state is
+        # a resting layer whose |A| is nearly zero: Rusanov's dissipation for this interface
+        return _rusanov(model, ql, qr, fl, fr, p)
     b = mt.bed_jump(model, ql, qr, p)
     m0 = m1 = m2 = 0.0
     for j in range(3):

@@ -42,7 +42,7 @@ def stress_case(d_over_h: float, froude: float, slope: float, phi: float, solver
         "initial": {"kind": "uniform", "h": h, "U": u, "slope_angle": slope},
         "numerics": {"solver": solver, "order": order, "cfl": 0.9},
         "boundary": {"left": "wall", "right": "wall"},
-        "run": {"t_end": t_end, "snapshots": 1, "max_steps": 20 * steps},
+        "run": {"t_end": t_end, "snapshots": 1, "max_steps": 100 * steps},   # a 100-fold time-step collapse stops it
         "closure": {"phi": phi},
         # the erodible bed ends at its lowest point: a horizontal rigid base there
         "parameters": {"rigid_base": -math.sin(math.radians(slope)) * (0.2 - dx)},
@@ -184,9 +184,10 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
         parts.append("### Stress matrix (d/h 1e-4..0.1, Fr 0..10, bed slope 0..45 deg, phi 10..40 deg, "
                      "h = 1e-9 m, U = 0, C = C*)\n")
         parts.append(_md_table(counts))
-        parts.append("\nA failed case stopped with a message naming the time and the cell (most: `run.max_steps` "
-                     "reached, a time step collapsed in a flow metres deep hitting the walls of the 0.2 m box); "
-                     "a refused one was rejected before the run with a one-line error.\n")
+        parts.append("\nA failed case stopped with a message naming the time and the cell (or reached "
+                     "`run.max_steps`, 100 times the steps planned: a collapsed time step); a refused one was "
+                     "rejected before the run with a one-line error. `granular_stress.csv` has each case's "
+                     "steps and mean time step.\n")
         stable = stress[stress.outcome == "stable"]
         if not stable.empty:
             parts.append(f"\nLargest solid-mass error over the stable runs: {stable.solid_mass_error.max():.2e}. "
