@@ -8,6 +8,7 @@ any computation starts.
 """
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import json
 import math
@@ -204,18 +205,23 @@ class Case:
 
         table = dict(self.closure_table)
         if "file" in table:
-            if len(table) > 1:
-                other = sorted(k for k in table if k != "file")[0]
-                raise CaseError(f"closure.{other}: give either closure.file or inline values, not both")
-            return Closure.from_json(table["file"])
+            # the file, with the case's own inline values pinned over it: a scene may fix what its
+            # physics dictates whatever the calibration says (the compact dam break: alpha_cu = 1)
+            base = Closure.from_json(table.pop("file"))
+            if not table:
+                return base
+            pinned = Closure.from_mapping(table)           # validates the pinned keys and values
+            values = {k: getattr(pinned, k) for k in table if k != "relation"}
+            note = ", ".join(f"{k} = {v:g} (file: {getattr(base, k):g})" for k, v in values.items())
+            return dataclasses.replace(base, **values, source=f"{base.source}, with the case's {note}")
         return Closure.from_mapping(table, source="inline [closure] table" if table else
                                     "defaults (thesis values, see continuum/closures.py)")
 
     def with_closure(self, path) -> "Case":
-        """The same case with its closure read from a closure.json file (``--closure``)."""
-        import dataclasses
-
-        return dataclasses.replace(self, closure_table={"file": str(path)})
+        """The same case with its closure read from a closure.json file (``--closure``); values
+        the case's [closure] table gives inline stay pinned over the file's."""
+        table = {k: v for k, v in self.closure_table.items() if k != "file"}
+        return dataclasses.replace(self, closure_table={**table, "file": str(path)})
 
     @property
     def parameter_values(self) -> dict:

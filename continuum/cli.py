@@ -15,7 +15,8 @@ def register(subparsers) -> None:
     run.add_argument("--out", type=Path, required=True, help="output folder")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     run.add_argument("--closure", type=Path, default=None,
-                     help="closure.json for the granular model (overrides the case's [closure] table)")
+                     help="closure.json for the granular model; values the case's [closure] table "
+                          "gives inline stay pinned over the file's")
     run.set_defaults(handler=_run)
 
     verify = group.add_parser("verify", help="run the verification suite and write its report")
@@ -43,6 +44,8 @@ def _run(args) -> int:
         case.initial_primitive()                 # the closure's values validate the initial state
     print(f"granflow: {case.name}: {case.model}, {case.grid.cells} cells, {case.numerics.solver} "
           f"order {case.numerics.order}, t_end = {case.t_end} s", file=sys.stderr)
+    if case.spec.uses_closure:
+        print(f"granflow: closure: {case.closure.source}", file=sys.stderr)
     solution = solve(case, progress=Progress())
     path = solution.write(args.out / "solution.h5")
     if not args.no_plots:

@@ -131,7 +131,8 @@ def test_cli_closure_option_records_the_closure(tmp_path):
     sol = Solution.read(out / "solution.h5")
     case = json.loads(sol.case_json)
     assert case["closure"]["values"]["phi"] == 22.0
-    assert case["closure"]["source"] == str(path)
+    # the file's values, with the pile case's pinned alpha_cu = 1 (its material is compact)
+    assert case["closure"]["source"].startswith(str(path)) and "alpha_cu = 1" in case["closure"]["source"]
     assert set(sol.fields) >= {"h", "U", "z_b", "C", "eta"}
 
 
@@ -153,3 +154,17 @@ def test_rigid_base_above_the_material_is_refused():
         Case.from_dict(case).initial_primitive()
     msg = str(err.value)
     assert "\n" not in msg and "rigid_base" in msg and "1.0" in msg
+
+
+def test_inline_closure_values_stay_pinned_over_a_closure_file(tmp_path):
+    path = Closure(e1=0.3, alpha_cu=0.9, phi=24.0).write_json(tmp_path / "closure.json")
+    case = Case.from_dict({"model": "granular", "grid": {"x_min": 0.0, "x_max": 1.0, "cells": 10},
+                           "initial": {"kind": "dam_break", "eta_left": 1.2, "eta_right": 1.0},
+                           "closure": {"alpha_cu": 1.0}}).with_closure(path)
+    cl = case.closure
+    assert (cl.alpha_cu, cl.e1, cl.phi) == (1.0, 0.3, 24.0)   # pinned by the case; the rest from the file
+    assert "alpha_cu = 1 (file: 0.9)" in cl.source
+    with pytest.raises(CaseError, match="closure.alpha_cu = 2.0 is outside the allowed range"):
+        Case.from_dict({"model": "granular", "grid": {"x_min": 0.0, "x_max": 1.0, "cells": 10},
+                        "initial": {"kind": "dam_break", "eta_left": 1.2, "eta_right": 1.0},
+                        "closure": {"file": str(path), "alpha_cu": 2.0}}).closure
