@@ -165,7 +165,7 @@ def _f(x):
 
 # --------------------------------------------------------------------------- continuum figures
 
-def plot_solution(solution_h5: Path, out_png: Path, deposit_slope: bool = False) -> dict:
+def plot_solution(solution_h5: Path, out_png: Path) -> dict:
     """Snapshots of every field of a solution.h5 and its attributes (read with h5py only)."""
     import h5py
 
@@ -191,17 +191,6 @@ def plot_solution(solution_h5: Path, out_png: Path, deposit_slope: bool = False)
             val = attrs[k]
             val = val.item() if hasattr(val, "item") else val
             info[k] = f"{float(val):.4g}" if k in ("wall_time_s", "removed_volume") else val
-    surface = fields.get("eta", fields.get("b"))
-    if deposit_slope and surface is not None and len(x) > 1:
-        # Mean slope of the final surface between 5 % and 95 % of its drop (a dam break's deposit).
-        eta = surface[-1]
-        hi, lo = float(eta.max()), float(eta.min())
-        if hi - lo > 0:
-            i1 = int(np.argmax(eta < hi - 0.05 * (hi - lo)))
-            i2 = len(eta) - 1 - int(np.argmax(eta[::-1] > lo + 0.05 * (hi - lo)))
-            if i2 > i1:
-                info["final surface slope (deg, 5-95 % of the drop)"] = \
-                    f"{math.degrees(math.atan(0.9 * (hi - lo) / abs(x[i2] - x[i1]))):.3g}"
     try:
         closure = json.loads(attrs.get("case", "{}")).get("closure") or {}
     except (TypeError, ValueError):
@@ -350,14 +339,42 @@ def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
     return md
 
 
+DEPOSIT_ROWS = (("at_rest_from_s", "at rest from (s)", "{}"), ("deposit_slope_deg", "deposit surface slope (deg)", "{:.3g}"),
+                ("deposit_slope_stderr_deg", "its standard error (deg)", "{:.2g}"),
+                ("friction_angle_deg", "friction angle (deg)", "{:.3g}"),
+                ("deposit_slope_over_friction", "slope / friction angle", "{:.2f}"),
+                ("moved_from_m", "material moved from x (m)", "{:.3g}"), ("moved_to_m", "to x (m)", "{:.3g}"),
+                ("largest_erosion_m", "largest erosion (m)", "{:.3g}"),
+                ("largest_speed_m_s", "largest speed (m/s)", "{:.3g}"),
+                ("largest_final_speed_m_s", "largest final speed (m/s)", "{:.2g}"),
+                ("mixture_volume_removed_m2", "mixture volume removed (m^2 per m)", "{:.2g}"))
+
+
+def _deposit_table(summary_json: Path) -> list[str]:
+    """The deposit a granular run left (continuum.deposit, written by ``granflow continuum run``)."""
+    if not summary_json.exists():
+        return []
+    dep = json.loads(summary_json.read_text()).get("deposit")
+    if not dep:
+        return []
+    rows = ["| deposit | value |", "|---|---|"]
+    for key, label, fmt in DEPOSIT_ROWS:
+        if key in dep:
+            v = dep[key]
+            rows.append(f"| {label} | {'still moving at t_end' if v is None else fmt.format(v)} |")
+    return rows + [""]
+
+
 def _continuum_section(cont: Path, fig_dir: Path, out: Path) -> list[str]:
     md = ["## Continuum runs", ""]
     for sol in sorted(cont.glob("*/solution.h5")):
         case = sol.parent.name
         png = fig_dir / f"continuum_{case}.png"
-        info = plot_solution(sol, png, deposit_slope="dam_break" in case)
+        info = plot_solution(sol, png)
         md += [f"### {case}", "", "| " + " | ".join(info) + " |", "|" + "---|" * len(info),
-               "| " + " | ".join(str(v) for v in info.values()) + " |", "", f"![{case}]({_rel(png, out)})", ""]
+               "| " + " | ".join(str(v) for v in info.values()) + " |", ""]
+        md += _deposit_table(sol.parent / "summary.json")
+        md += [f"![{case}]({_rel(png, out)})", ""]
     note = cont / "NOTE.md"
     if note.exists():
         md += [note.read_text(), ""]
