@@ -93,6 +93,11 @@ def main() -> None:
         # gathers, HDF5): independent of how busy the machine is.
         "orchestration_share_np1": round(1 - loop1 / wall_inproc, 3),
         "orchestration_share_np2": round(1 - loop2 / wall_np2, 3),
+        # The same split in seconds: the time outside the stepping loops is mostly fixed (Python
+        # and LAMMPS start-up, once per rank and once more for the mpiexec relaunch), so the
+        # 2-rank speed-up of the stepping alone is what a long production run approaches.
+        "outside_loops_s": {"np1": round(wall_inproc - loop1, 2), "np2": round(wall_np2 - loop2, 2)},
+        "loop_speedup_2_ranks": round(loop1 / loop2, 3),
         "wall_s": {"inprocess": round(wall_inproc, 2), "lmp": round(wall_lmp, 2),
                    "inprocess_np2": round(wall_np2, 2),
                    "lmp_np2": round(wall_lmp_np2, 2)},
