@@ -425,36 +425,54 @@ def bed_jump(ql, qr, p):
 
 @nb.njit(cache=True)
 def intermediate_field(ql, qr, p):
-    """The bed-step field for HLLEM across (ql, qr): (present, lambda, r, strength) with
-    r = (C*, 1, 0), the strength from ``bed_jump`` and lambda the middle eigenvalue of
-    the mean state (zero at rest).
+    """The middle field for HLLEM across (ql, qr): (present, lambda, r, strength).
 
-    At rest and in uniform flow the jump between two cells lies along r, so HLLEM
-    adds no diffusion to a resting deposit or to the bed under a uniform flow.
-    Where the eigenvalues are complex the field is dropped (HLL).
+    At rest (both states without momentum) it is the bed step: r = (C*, 1, 0), lambda = 0,
+    the strength from ``bed_jump``, so a resting deposit of any shape gets no diffusion. In
+    moving flow it is the middle eigenpair of A at the mean state (r, and the left
+    eigenvector l with l . r = 1, strength l . dq); (C*, 1, 0) is not an eigenvector there,
+    and anti-diffusion along it let round-off grow in a uniform flow (to 14 % in 3 s). Where
+    the eigenvalues are complex, or the eigenpair is ill-conditioned (|l| |r| > 1e4), the
+    field is dropped (HLL). A uniform flow is kept either way: identical jumps at every
+    interface give identical dissipation, which cancels in each cell.
     """
+    if ql[2] == 0.0 and qr[2] == 0.0:
+        return True, 0.0, (p[P_CSTAR], 1.0, 0.0), bed_jump(ql, qr, p)
     qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
-    real, l0, l1, l2 = _cubic_roots(_jac(qm, p))
-    rb = (p[P_CSTAR], 1.0, 0.0)
+    j = _jac(qm, p)
+    real, l0, l1, l2 = _cubic_roots(j)
     if not real:
-        return False, 0.0, rb, 0.0
-    return True, l1, rb, bed_jump(ql, qr, p)
+        return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    r = _eigvec(j, l1)
+    jt = (j[0], j[3], j[6], j[1], j[4], j[7], j[2], j[5], j[8])
+    lv = _eigvec(jt, l1)
+    lr = lv[0] * r[0] + lv[1] * r[1] + lv[2] * r[2]
+    if abs(lr) < 1e-4:
+        return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    dq0 = qr[0] - ql[0]
+    dq1 = qr[1] - ql[1]
+    dq2 = qr[2] - ql[2]
+    return True, l1, r, (lv[0] * dq0 + lv[1] * dq1 + lv[2] * dq2) / lr
 
 
 @nb.njit(cache=True)
 def dissipation_jump(ql, qr, p):
-    """The jump Rusanov's viscosity acts on: the whole jump minus its bed-step part
-    (``bed_jump``), i.e. the excess air M and the momentum in full, the surface only as
-    far as the flowing layer steps.
+    """The jump Rusanov's viscosity acts on: the whole jump, except at rest (both states
+    without momentum), where its bed-step part (``bed_jump`` along (C*, 1, 0)) is left out.
 
-    So a resting deposit (M = M_r, Q3 = 0, h = h_r, any eta) and a uniform flow (M, Q3 and
-    h uniform over a sloping bed) get none, and neither does the edge between a column that
-    flows down to the rigid base and its resting neighbour under the same surface (h jumps
-    there, eta does not): diffusing h there would pour mixture onto the resting cell.
+    So a resting deposit of any shape gets no diffusion, and neither does the edge between a
+    resting column and its resting neighbour. A uniform flow is kept although its jumps are
+    diffused: the jumps, and so their dissipation, are the same at every interface and cancel
+    in each cell. Leaving the bed-step part out in moving flow too let round-off grow in a
+    uniform flow (to 27 % in 3 s): (C*, 1, 0) is not a characteristic direction there.
     """
-    b = bed_jump(ql, qr, p)
-    cs = p[P_CSTAR]
-    return (qr[0] - ql[0] - cs * b, qr[1] - ql[1] - b, qr[2] - ql[2])
+    d0 = qr[0] - ql[0]
+    d1 = qr[1] - ql[1]
+    d2 = qr[2] - ql[2]
+    if ql[2] == 0.0 and qr[2] == 0.0:
+        b = bed_jump(ql, qr, p)
+        return (d0 - p[P_CSTAR] * b, d1 - b, d2)
+    return (d0, d1, d2)
 
 
 @nb.njit(cache=True)

@@ -274,34 +274,36 @@ def test_pile_above_the_friction_angle_fails_and_stops_below_it(solver, order):
 @pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("order", (1, 2))
 def test_uniform_flow_on_the_friction_slope_is_kept(solver, order):
-    """Both orders keep it to round-off: at second order the Hancock predictor's friction
-    cancels the faces' gravity push, and the linear ghost layers continue the bed slope."""
+    """Both orders keep it to round-off for 3 s (about 15 passes of the flow through the channel;
+    a shorter run missed a slow instability of round-off): at second order the Hancock
+    predictor's friction cancels the faces' gravity push, and the linear ghost layers continue
+    the bed slope."""
     case = Case.from_toml(ROOT / "cases" / "granular_uniform_periodic_inflow.toml")
     bc = case.left.prescribed
     steady = dataclasses.replace(case.left, prescribed={k: dataclasses.replace(v, amplitude=0.0)
                                                         for k, v in bc.items()})
-    case = dataclasses.replace(case, left=steady, t_end=0.1, snapshots=2,
+    case = dataclasses.replace(case, left=steady, t_end=3.0, snapshots=2,
                                numerics=dataclasses.replace(case.numerics, solver=solver, order=order))
     sol = solve(case)
     for name, ref in (("h", 0.05), ("U", 0.5)):
         np.testing.assert_allclose(sol.fields[name], ref, rtol=1e-10)
 
 
-@pytest.mark.parametrize("order, cells, ratio", [(1, 200, 0.6), (2, 800, 0.75)])
+@pytest.mark.parametrize("order, cells, ratio", [(1, 200, 0.5), (2, 800, 0.8)])
 def test_periodic_inflow_perturbation_decays_downstream(order, cells, ratio):
     """Thesis 7.4.2: uniform flow on the friction slope fed with Q3(t) = Q3(0) + a sin(omega t).
 
     The Coulomb friction does not depend on the velocity, so a small perturbation is neutral;
-    the decay comes from its steepening into shocks. Second order needs the resolution for that
-    (at 200 cells it keeps the amplitude over the 2 m; docs/granular-model.md)."""
+    the decay comes from its steepening into shocks, weakly at second order (which needs the
+    resolution: at 200 cells it keeps the amplitude over the 2 m; docs/granular-model.md)."""
     from continuum.verify_granular import uniform_case
 
-    sol = solve(uniform_case(cells, "hllem", order, t_end=1.2))
+    sol = solve(uniform_case(cells, "hllem", order, t_end=1.5))
     x, u = sol.x, sol.final("U")
     first = np.ptp(u[x < 0.5])                 # peak-to-peak velocity near the inlet
-    third = np.ptp(u[(x >= 1.0) & (x < 1.5)])  # a metre downstream
-    assert third > 0.0                         # the perturbation has travelled there
-    assert third < ratio * first               # and has decayed on the way
+    last = np.ptp(u[x >= 1.5])                 # 1.5 to 2 m downstream
+    assert last > 0.0                          # the perturbation has travelled there
+    assert last < ratio * first                # and has decayed on the way
     for name in ("h", "U", "C"):
         assert np.isfinite(sol.fields[name]).all()
     assert (sol.fields["C"] >= 0).all() and (sol.fields["C"] <= CL.c_star + 1e-12).all()
