@@ -25,11 +25,12 @@ Where that map has no answer the kernels use a documented rest representation
   C_r = C* (1 - eps_r): M_r = eps_r C* h_r. It carries weight, so it feels the
   surface slope, and friction holds it exactly while |d eta/dx| <= sin(phi)
   (a Coulomb failure test); it flows where the surface is steeper.
-- the flowing depth is h = clamp((K/max(M, M_r))^(2/3), h_r, h_max): below h_r
+- the flowing depth is h = clamp((K/max(M, M_r))^(2/3), h_r, h_cap): below h_r
   the layer is the resting layer (its concentration C* - M/h_r follows the
   solids it holds); where M < M_r (compact material set in motion, where the
-  closure's h -> infinity) the depth is taken as if the layer held M_r, and
-  h_max is a safety bound only.
+  closure's h -> infinity) the depth is taken as if the layer held M_r. h_cap
+  is the erodible column above the rigid base, eta - z_rigid (regime BASE: the
+  whole column flows), or the safety bound h_max where no rigid base is given.
 - M < 0 (C > C*) cannot be on the closure: the source step dilates such a cell
   back to C* (it adds the mixture volume -M/C*, solids untouched).
 - C < 0 (more air than the closure allows at this momentum: friction stopped
