@@ -45,7 +45,6 @@ from __future__ import annotations
 import math
 
 import numba as nb
-import numpy as np
 
 N_VARS = 3
 P_G = 0
@@ -524,7 +523,7 @@ def _friction(q, p, dt):
     """
     cs = p[P_CSTAR]
     h_r = p[P_HREST]
-    h_cap, cap_regime = _depth_cap(q, p)
+    h_cap, _ = _depth_cap(q, p)
     kappa = p[P_KAPPA]
     c = dt * p[P_G] * p[P_SINPHI]
     qs = abs(q[2])

@@ -33,7 +33,7 @@ import numpy as np
 from scipy import optimize
 
 from dem.fields import FieldMap
-from dem.measures import Coefficients, MeasureError
+from dem.measures import Coefficients
 
 
 class RheologyError(ValueError):

@@ -1,6 +1,5 @@
 """The stress matrix of issue 6, run and written to a report table: nothing crashes; what cannot be
-computed is refused (CaseError) or stopped with a NumericalFailure that says where and when."""
-import numpy as np
+computed is refused (CaseError) before the run."""
 
 from continuum.verify_granular import stress_matrix, write_granular_section
 

@@ -3,7 +3,6 @@
 The impacts use the exact contact words granflow generates (ContactCoefficients),
 so the test covers the generated model, not a hand-written copy.
 """
-import math
 
 import pytest
 
