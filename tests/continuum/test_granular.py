@@ -269,6 +269,11 @@ def test_pile_above_the_friction_angle_fails_and_stops_below_it(solver, order):
     assert dep["at_rest_from_s"] is not None               # and the material stops
     assert 0.3 < dep["deposit_slope_over_friction"] < 1.0
     assert dep["solid_mass_relative_error"] < 1e-12
+    local = np.degrees(np.arctan(np.abs(np.diff(sol.final("eta"))) / (sol.x[1] - sol.x[0])))
+    # no part of the deposit steeper than phi; Osher at first order leaves one 28 deg kink near
+    # the summit, on a cell creeping at 2e-9 m/s whose mobilised layer's friction holds it
+    # (docs/granular-model.md, left open)
+    assert local.max() < (30.0 if (solver, order) == ("osher", 1) else 20.0)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
