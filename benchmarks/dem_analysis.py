@@ -28,9 +28,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from dem import kernels  # noqa: E402
-from dem.fields import BinSpec, coarse_grain  # noqa: E402
-from dem.particles import ParticleFrames, ParticleWriter, read_lammps_dump, write_lammps_dump  # noqa: E402
+from dem.analysis import kernels  # noqa: E402
+from dem.analysis.fields import BinSpec, coarse_grain  # noqa: E402
+from dem.particles.frames import ParticleFrames  # noqa: E402
+from dem.particles.writer import ParticleWriter
+from dem.particles.lammps_dump import read_lammps_dump, write_lammps_dump
 
 D = 0.75e-3
 
@@ -132,8 +134,8 @@ def bench_pipeline(tmp, n_frames):
 MEMORY_CHILD = """
 import sys, tracemalloc, resource
 sys.path.insert(0, {root!r})
-from dem.fields import BinSpec, coarse_grain
-from dem.particles import ParticleFrames
+from dem.analysis.fields import BinSpec, coarse_grain
+from dem.particles.frames import ParticleFrames
 frames = ParticleFrames.open({path!r})
 coarse_grain(frames, BinSpec(n_blocks=5, stop_time=5e-3))  # warm caches outside the measurement
 tracemalloc.start()

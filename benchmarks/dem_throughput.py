@@ -22,9 +22,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from dem.inputs import render  # noqa: E402
-from dem.run import run_scene  # noqa: E402
-from dem.scene import Scene  # noqa: E402
+from dem.simulation.inputs import render  # noqa: E402
+from dem.simulation.run import run_scene  # noqa: E402
+from dem.simulation.scene import Scene  # noqa: E402
 
 SCENE = {
     "name": "bench-chute",

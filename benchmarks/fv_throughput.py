@@ -26,9 +26,9 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from continuum.cases import Case  # noqa: E402
-from continuum.riemann import SOLVERS  # noqa: E402
-from continuum.solver import solve  # noqa: E402
+from continuum.cases.case import Case  # noqa: E402
+from continuum.core.riemann import SOLVERS  # noqa: E402
+from continuum.core.solver import solve  # noqa: E402
 
 G = 9.81
 

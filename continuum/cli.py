@@ -32,8 +32,8 @@ def register(subparsers) -> None:
 
 
 def _run(args) -> int:
-    from continuum.cases import Case
-    from continuum.solver import Progress, solve
+    from continuum.cases.case import Case
+    from continuum.core.solver import Progress, solve
 
     case = Case.from_toml(args.case)            # validates everything before any work
     if getattr(args, "closure", None) is not None:
@@ -49,13 +49,13 @@ def _run(args) -> int:
     solution = solve(case, progress=Progress())
     path = solution.write(args.out / "solution.h5")
     if not args.no_plots:
-        from continuum.plots import plot_evolution
+        from continuum.cases.plots import plot_evolution
         plot_evolution(solution, args.out, title=case.name)
     summary = {"solution": str(path), "steps": solution.steps, "rejected_steps": solution.rejected_steps,
                "wall_time_s": round(solution.wall_time, 4),
                "conservation_error": solution.conservation_error}
     if case.spec.uses_closure:
-        from continuum.deposit import deposit_summary
+        from continuum.cases.deposit import deposit_summary
 
         summary["deposit"] = deposit_summary(solution, phi_deg=case.parameter_values["phi"])
     text = json.dumps(summary, indent=2)
@@ -67,8 +67,8 @@ def _run(args) -> int:
 
 
 def _verify(args) -> int:
-    from continuum.verify import run_verification
-    from continuum.verify_report import write_report
+    from continuum.verification.suite import run_verification
+    from continuum.verification.report import write_report
 
     results = run_verification(quick=args.quick, progress=lambda m: print(m, file=sys.stderr, flush=True))
     report = write_report(results, args.out)
@@ -77,8 +77,8 @@ def _verify(args) -> int:
 
 
 def _eigen(args) -> int:
-    from continuum.closures import Closure
-    from continuum.eigen import eigen_map, summary, write_eigen_report
+    from continuum.models.closures import Closure
+    from continuum.models.eigen import eigen_map, summary, write_eigen_report
 
     closure = Closure.from_json(args.closure) if args.closure is not None else Closure()
     table = eigen_map(closure)

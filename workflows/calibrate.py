@@ -31,13 +31,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.scene import GRAVITY
+from continuum.models.closures import C_STAR_MAX, FORMAT, UNITS
+from continuum.models.closures import DILATANCY_FORMULA as RELATION
+from dem.simulation.scene import GRAVITY
 from granflow_io import write_text
 
-FORMAT = "granflow.closure/1"
-RELATION = "C = C* E1 / (E1 + alpha_cu Fr d / h)"
-UNITS = {"c_star": "1", "e1": "1", "alpha_cu": "1", "beta_cu": "1", "phi": "deg", "d": "m",
-         "rho_s": "kg/m^3", "g": "m/s^2"}
 MIN_RUNS = 3                   # the two-parameter fits need one more point than parameters
 THESIS_CHANNEL_WIDTH = 0.10    # m, the default target channel
 VARIES = 0.05                  # a regressor "varies" when its log range exceeds this (5 %)
@@ -165,7 +163,7 @@ def fit_concentration(X, C, sigma=None, c_star_fixed=None) -> dict:
 # --------------------------------------------------------------------------- the calibration
 
 def calibrate(campaign_dir, output=None, *, target_width: float | None = None, target_depth: float | None = None,
-              include_unsteady: bool = False, figures: bool = True) -> dict:
+              include_unsteady: bool = False) -> dict:
     """Fit the closure to the campaign in ``campaign_dir`` and write ``output`` (closure.json)."""
     campaign_dir = Path(campaign_dir)
     runs, left_out, table = load_runs(campaign_dir, include_unsteady)
@@ -213,11 +211,11 @@ def calibrate(campaign_dir, output=None, *, target_width: float | None = None, t
 
     conc = fit_concentration(X, C, sC)
     conc["model"] = "C = C* E1 / (E1 + X), X = alpha_cu Fr d/h; E1 and C* fitted"
-    if not conc["converged"] or not (0.0 < conc["parameters"]["c_star"]["value"] <= 0.74):
+    if not conc["converged"] or not (0.0 < conc["parameters"]["c_star"]["value"] <= C_STAR_MAX):
         first = fits["c_vs_h_over_d"]
         if not first["converged"]:
             raise CalibrationError("the concentration closure cannot be fitted: "
-                                   + conc.get("reason", "C* outside (0, 0.74]") + "; and C(h/d) gave no C*: "
+                                   + conc.get("reason", f"C* outside (0, {C_STAR_MAX}]") + "; and C(h/d) gave no C*: "
                                    + first["reason"])
         c0 = first["parameters"]["a0"]["value"]
         conc2 = fit_concentration(X, C, sC, c_star_fixed=c0)
@@ -292,9 +290,6 @@ def calibrate(campaign_dir, output=None, *, target_width: float | None = None, t
         output = Path(output)
         output.parent.mkdir(parents=True, exist_ok=True)
         write_text(output, json.dumps(closure, indent=1, allow_nan=False) + "\n")
-        if figures:
-            from workflows.report import plot_calibration
-            plot_calibration(closure, output.parent)
     return closure
 
 

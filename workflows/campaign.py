@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from dem.scene import _SECTIONS, Scene, SceneError
+from dem.simulation.scene import _SECTIONS, Scene, SceneError
 from granflow_io import atomic_path, temporary_path, write_csv, write_text
 
 FORMAT = "granflow.campaign/1"
@@ -223,7 +223,7 @@ def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None) -> dict:
 
 
 def _run_and_analyse(job: Path, ranks: int, analysis: dict) -> dict:
-    from dem.run import RunRecord, run_scene  # LAMMPS only inside the worker
+    from dem.simulation.run import RunRecord, run_scene  # LAMMPS only inside the worker
 
     scene = Scene.from_toml(job / "scene.toml")
     run_dir = job / "run"
@@ -244,9 +244,9 @@ def _run_and_analyse(job: Path, ranks: int, analysis: dict) -> dict:
 
 
 def _analyse(scene: Scene, run_dir: Path, out: Path, options: dict) -> None:
-    from dem import fields as fields_mod
-    from dem import measures, rheology
-    from dem.analysis_commands import analyze
+    from dem.analysis import fields as fields_mod
+    from dem.analysis import measures, rheology
+    from dem.analysis.commands import analyze
 
     d = scene.d
     bin_spec = fields_mod.BinSpec(n_blocks=options.get("blocks", 10),

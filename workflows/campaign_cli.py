@@ -63,7 +63,11 @@ def _calibrate(args) -> int:
 
     out = args.output or args.campaign_dir / "closure.json"
     closure = calibrate(args.campaign_dir, out, target_width=args.target_width, target_depth=args.target_depth,
-                        include_unsteady=args.include_unsteady, figures=not args.no_figures)
+                        include_unsteady=args.include_unsteady)
+    if not args.no_figures:
+        from workflows.calibration_figures import plot_calibration
+
+        plot_calibration(closure, Path(out).parent)
     for line in summary_lines(closure):
         print(line)
     print(f"wrote {out}", file=sys.stderr)

@@ -42,31 +42,6 @@ def _log_default(message: str) -> None:
     print(f"granflow demo: {message}", file=sys.stderr, flush=True)
 
 
-def granular_model_available() -> tuple[bool, str]:
-    """Whether the granular continuum model and its ``--closure`` hand-off exist yet."""
-    try:
-        import importlib
-        importlib.import_module("continuum.granular")
-    except ImportError as exc:
-        return False, f"continuum.granular is not importable ({exc})"
-    from workflows.cli import build_parser
-    parser = build_parser()
-    run = _subparser(_subparser(parser, "continuum"), "run")
-    if run is None or not any("--closure" in a.option_strings for a in run._actions):
-        return False, "`granflow continuum run` has no --closure option yet"
-    return True, ""
-
-
-def _subparser(parser, name):
-    if parser is None:
-        return None
-    for action in parser._actions:
-        choices = getattr(action, "choices", None)
-        if isinstance(choices, dict) and name in choices:
-            return choices[name]
-    return None
-
-
 def granular_cases() -> list[Path]:
     found = []
     for stem in GRANULAR_CASES:
@@ -111,7 +86,7 @@ def _uniform_inflow_states(case_data: dict, closure_json: Path) -> dict | None:
 
     import numpy as np
 
-    from continuum.closures import Closure
+    from continuum.models.closures import Closure
 
     init, grid, bnd = case_data.get("initial", {}), case_data.get("grid", {}), case_data.get("boundary", {})
     if init.get("kind") != "uniform" or not any(isinstance(v, dict) for v in bnd.values()):
@@ -166,12 +141,11 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
     """
     out.mkdir(parents=True, exist_ok=True)
     times, failures = {}, []
-    ok, why = granular_model_available()
-    cases = granular_cases() if ok else []
+    cases = granular_cases()
     note = out / "NOTE.md"
     note.unlink(missing_ok=True)
     if not cases:
-        reason = why or "no cases/granular_*.toml yet"
+        reason = "no cases/granular_*.toml found"
         log(f"granular continuum model not available ({reason}): running the shallow-water dam break instead")
         note.write_text("The granular mobile-bed model is not in this build yet "
                         f"({reason}); the calibrated closure was written but not used. Shown instead: the "
@@ -235,9 +209,10 @@ def _json_tail(text: str) -> dict:
 
 def run_demo(out: Path, quick: bool = False, workers: int = 2,
              log: Callable[[str], None] | None = None) -> Path:
-    from continuum.verify import run_verification
-    from continuum.verify_report import write_report as write_verification
+    from continuum.verification.suite import run_verification
+    from continuum.verification.report import write_report as write_verification
     from workflows.calibrate import calibrate, summary_lines
+    from workflows.calibration_figures import plot_calibration
     from workflows.campaign import Campaign, run_campaign
     from workflows.report import write_report
 
@@ -258,6 +233,7 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
     t0 = time.perf_counter()
     closure_path = out / "closure.json"
     closure = calibrate(out / "campaign", closure_path, include_unsteady=quick)
+    plot_calibration(closure, closure_path.parent)
     timing["calibration"] = time.perf_counter() - t0
     for line in summary_lines(closure):
         log("  " + line)

@@ -8,159 +8,14 @@ Nothing is recomputed: every number and figure comes from those files.
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 from pathlib import Path
 
 import numpy as np
 
-from granflow_io import save_figure, write_text
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-# --------------------------------------------------------------------------- calibration figures
-
-def plot_calibration(closure: dict, out: Path) -> list[Path]:
-    """Fits over their points, parity, and the ratio trends; from closure.json's own data."""
-    plt = _plt()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    q = closure["fit_quality"]
-    data, fits, v = q["data"], q["fits"], closure["values"]
-    C = np.array(data["C"])
-    sC = np.array(data["C_stderr"]) if data.get("C_stderr") else None
-    hd, X, F1 = np.array(data["h_over_d"]), np.array(data["X"]), np.array(data["F1"])
-    steady = np.array([vv == "steady" for vv in data["verdict"]])
-    written = []
-
-    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
-    ax = axes[0, 0]
-    _points(ax, hd, C, sC, steady)
-    ch = fits["c_vs_h_over_d"]
-    if ch["converged"]:
-        xs = np.linspace(0, hd.max() * 1.1, 100)
-        coef = [p["value"] for p in ch["parameters"].values()]
-        ax.plot(xs, sum(c * xs ** k for k, c in enumerate(coef)), "--", label=f"{ch['model']}, R^2 {_f(ch['r2'])}")
-    ax.set(xlabel="h/d", ylabel="C", title="C against h/d (cf. 6.3.6)")
-    ax.legend(fontsize=7)
-
-    ax = axes[0, 1]
-    _points(ax, C, F1, None, steady)
-    fr = fits["flow_rate"]
-    if fr["converged"]:
-        cs = np.linspace(min(C.min(), v["c_star"]) * 0.95, max(C.max(), v["c_star"]) * 1.02, 100)
-        a, b = fr["parameters"]["a"]["value"], fr["parameters"]["b"]["value"]
-        ax.plot(cs, a + b * cs, "--", label=f"line a + b C, R^2 {_f(fr['r2'])}")
-    ax.plot(np.sort(C), v["e1"] * (v["c_star"] - np.sort(C)), ":", label="closure E1 (C* - C)")
-    ax.set(xlabel="C", ylabel="F1 = Q d / (B h^2 sqrt(g h))", title="flow-rate relation (cf. 6.3.7)")
-    ax.legend(fontsize=7)
-
-    ax = axes[1, 0]
-    _points(ax, X, C, sC, steady)
-    xs = np.linspace(0, X.max() * 1.3, 200)
-    cf = fits["concentration"]
-    ax.plot(xs, v["c_star"] * v["e1"] / (v["e1"] + xs), "--",
-            label=f"C* = {v['c_star']:.3f}, E1 = {v['e1']:.3g}, R^2 {_f(cf.get('r2'))}")
-    ax.set(xlabel="X = alpha_cu Fr d/h", ylabel="C", title="concentration closure (6.3.12)")
-    ax.legend(fontsize=7)
-
-    ax = axes[1, 1]
-    Fr, alpha = np.array(data["Fr"]), np.array(data["alpha_cu"])
-    _points(ax, Fr, alpha, None, steady)
-    tr = fits["alpha_cu"]["trend_with_Fr"]
-    ax.axhline(fits["alpha_cu"]["mean"], color="k", lw=0.8, label=f"mean {fits['alpha_cu']['mean']:.3f}")
-    if tr["converged"]:
-        xs = np.linspace(0, Fr.max() * 1.1, 50)
-        ax.plot(xs, tr["parameters"]["a0"]["value"] + tr["parameters"]["slope_per_Fr"]["value"] * xs, "--",
-                label="linear trend")
-    ax.set(xlabel="Fr", ylabel="alpha_cu", title="shape factor against Fr")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    written.append(_save(fig, out / "calibration_fits.png"))
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    par = fits["parity"]
-    qd, qc = np.array(par["q_dem"]), np.array(par["q_closure"])
-    ax = axes[0]
-    ax.loglog(qd, qc, "o")
-    lim = [min(qd.min(), qc.min()) * 0.7, max(qd.max(), qc.max()) * 1.4]
-    ax.plot(lim, lim, "k-", lw=0.8)
-    ax.set(xlabel="Q DEM (m^3/s)", ylabel="Q closure (m^3/s)",
-           title=f"discharge parity (rms rel. error {par['rms_relative_error']:.1%})")
-    ax = axes[1]
-    I, tn = np.array(data["I"]), np.tan(np.radians(data["slope_deg"]))
-    _points(ax, I, tn, None, steady)
-    fric = fits["friction"]
-    xs = np.linspace(0, I.max() * 1.1, 50)
-    ax.plot(xs, fric["parameters"]["mu_s"]["value"] + fric["parameters"]["k"]["value"] * xs, "--",
-            label=f"phi = {v['phi']:.2f} deg")
-    for s in fric.get("arrested_slopes", []):
-        ax.axhline(math.tan(math.radians(s)), color="r", lw=0.6, ls=":")
-    ax.set(xlabel="I = Fr d/h", ylabel="tan(slope)", title="friction (red: arrested runs)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    written.append(_save(fig, out / "calibration_parity.png"))
-
-    rt = q["ratios"]
-    fig, axes = plt.subplots(2, 3, figsize=(12, 7))
-    wd = np.array(data["width_over_d"])
-    for j, r in enumerate(("r_h", "r_U", "r_C")):
-        y = np.array(data[r])
-        e = np.array(data[f"{r}_stderr"]) if data.get(f"{r}_stderr") else None
-        ex = rt[r]["extrapolation"]
-        for i, (x, key, label) in enumerate(((wd, "width_over_d", "width / d"), (hd, "h_over_d", "h / d"))):
-            ax = axes[i, j]
-            _points(ax, x, y, e, steady)
-            fit = rt[r]["fit"]
-            tx = rt["target"][key]
-            if fit.get("converged"):
-                # The fitted trend along this axis, the other regressor at the campaign's mean.
-                pars = fit["parameters"]
-                xs = np.geomspace(min(x.min(), tx), max(x.max(), tx), 100)
-                ys = np.full_like(xs, pars["b0"]["value"])
-                for term, col in (("ln_width_over_d", wd), ("ln_h_over_d", hd)):
-                    b = pars.get(f"b_{term}")
-                    if b is not None:
-                        ys = ys + b["value"] * (np.log(xs) if term.endswith(key) else np.mean(np.log(col)))
-                ax.plot(xs, ys, "--", color="C2", label="fitted trend")
-            if ex["value"] is not None:
-                ax.errorbar([tx], [ex["value"]], yerr=[ex["stderr"]], fmt="s", color="C3",
-                            label="target" + ("" if ex["constrained"] else " (not constrained)"))
-            if key == "width_over_d":
-                ax.set_xscale("log")
-            ax.set(xlabel=label, ylabel=r)
-            ax.legend(fontsize=7)
-    fig.suptitle("wall-to-bulk ratios and their extrapolation to the target channel")
-    fig.tight_layout()
-    written.append(_save(fig, out / "calibration_ratios.png"))
-    return written
-
-
-def _points(ax, x, y, err, steady):
-    x, y = np.asarray(x), np.asarray(y)
-    ax.errorbar(x[steady], y[steady], yerr=None if err is None else np.asarray(err)[steady], fmt="o",
-                label="steady runs")
-    if (~steady).any():
-        ax.errorbar(x[~steady], y[~steady], yerr=None if err is None else np.asarray(err)[~steady], fmt="o",
-                    mfc="none", label="not steady")
-
-
-def _save(fig, path: Path) -> Path:
-    plt = _plt()
-    save_figure(fig, path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-def _f(x):
-    return "n/a" if x is None else f"{x:.3f}"
+from workflows.calibration_figures import fmt, plot_calibration, pyplot, save_and_close
+from granflow_io import write_text
 
 
 # --------------------------------------------------------------------------- continuum figures
@@ -169,7 +24,7 @@ def plot_solution(solution_h5: Path, out_png: Path) -> dict:
     """Snapshots of every field of a solution.h5 and its attributes (read with h5py only)."""
     import h5py
 
-    plt = _plt()
+    plt = pyplot()
     with h5py.File(solution_h5, "r") as f:
         x, t = f["x"][()], f["t"][()]
         names = [k for k in ("eta", "h", "z_b", "U", "C", "u", "b") if k in f]
@@ -184,7 +39,7 @@ def plot_solution(solution_h5: Path, out_png: Path) -> dict:
     axes[0, 0].legend(fontsize=7, ncol=3)
     axes[-1, 0].set_xlabel("x (m)")
     fig.tight_layout()
-    _save(fig, Path(out_png))
+    save_and_close(fig, Path(out_png))
     info = {"snapshots": int(len(t)), "t_end (s)": round(float(t[-1]), 4) if len(t) else None, "cells": int(len(x))}
     for k in ("scheme", "steps", "rejected_steps", "wall_time_s", "conservation_error", "removed_volume"):
         if k in attrs:
@@ -317,7 +172,7 @@ def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
             txt = f"- **{name}**: `{fit['model']}`; "
             if fit.get("converged"):
                 txt += ", ".join(f"{k} = {p['value']:.4g} ± {(p['stderr'] or 0):.2g}" for k, p in fit["parameters"].items())
-                txt += f"; R² = {_f(fit.get('r2'))}, rms residual {fit['rms_residual']:.2g}, n = {fit['n']}"
+                txt += f"; R² = {fmt(fit.get('r2'))}, rms residual {fit['rms_residual']:.2g}, n = {fit['n']}"
             else:
                 txt += f"not fitted: {fit.get('reason')}"
             md.append(txt)
@@ -351,17 +206,17 @@ DEPOSIT_ROWS = (("at_rest_from_s", "at rest from (s)", "{}"), ("deposit_slope_de
 
 
 def _deposit_table(summary_json: Path) -> list[str]:
-    """The deposit a granular run left (continuum.deposit, written by ``granflow continuum run``)."""
+    """The deposit a granular run left (continuum.cases.deposit, written by ``granflow continuum run``)."""
     if not summary_json.exists():
         return []
     dep = json.loads(summary_json.read_text()).get("deposit")
     if not dep:
         return []
     rows = ["| deposit | value |", "|---|---|"]
-    for key, label, fmt in DEPOSIT_ROWS:
+    for key, label, form in DEPOSIT_ROWS:
         if key in dep:
             v = dep[key]
-            rows.append(f"| {label} | {'still moving at t_end' if v is None else fmt.format(v)} |")
+            rows.append(f"| {label} | {'still moving at t_end' if v is None else form.format(v)} |")
     return rows + [""]
 
 

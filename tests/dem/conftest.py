@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from dem.particles import ParticleWriter
+from dem.particles.writer import ParticleWriter
 
 D = 1.0e-3  # m
 RHO = 1000.0  # kg/m^3

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from dem.scene import Scene
+from dem.simulation.scene import Scene
 from workflows.campaign import Campaign, CampaignError, prepare, scene_fields
 from workflows.cli import main
 
@@ -52,7 +52,7 @@ def test_bad_executor_and_missing_campaign_dir(tmp_path, capsys):
 
 
 def test_closure_for_other_grains_than_the_case_is_refused(tmp_path):
-    from continuum.closures import Closure
+    from continuum.models.closures import Closure
     from workflows.demo import check_closure_matches_case
 
     closure = Closure(d=7.5e-4).write_json(tmp_path / "closure.json")     # the continuum side's own writer

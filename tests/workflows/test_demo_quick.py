@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from continuum.closures import Closure
+from continuum.models.closures import Closure
 from workflows.campaign import read_results
 from workflows.cli import main
 

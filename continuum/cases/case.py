@@ -1,0 +1,352 @@
+"""Case: a continuum problem declared as data (TOML or a dict), validated on construction.
+
+    case = Case.from_toml("dam_break.toml")
+    solution = solve(case)                  # continuum.core.solver
+
+Every error names the key, the value and what is allowed, in one line, before
+any computation starts.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from continuum.errors import CaseError
+from continuum.cases.initial import INITIAL_KINDS
+from continuum.models.registry import ModelSpec, get_model
+from continuum.core.reconstruction import LIMITERS
+from continuum.core.riemann import SOLVERS
+from continuum.core.scheme import INFLOW, INFLOW_LINEAR, PERIODIC, PRECISIONS, TRANSMISSIVE, WALL
+
+BOUNDARY_KINDS = {"transmissive": TRANSMISSIVE, "wall": WALL, "periodic": PERIODIC, "inflow": INFLOW}
+
+_TOP_KEYS = {"model", "name", "grid", "initial", "numerics", "boundary", "run", "parameters", "closure"}
+_SECTION_KEYS = {
+    "grid": {"x_min", "x_max", "cells"},
+    "numerics": {"solver", "order", "cfl", "cfl_max", "limiter", "precision"},
+    "boundary": {"left", "right"},
+    "run": {"t_end", "snapshots", "max_steps"},
+}
+
+
+def _unknown(path: str, key: str, allowed) -> CaseError:
+    close = difflib.get_close_matches(key, sorted(allowed), n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return CaseError(f"{path}{key} is not a known key{hint}; allowed: {', '.join(sorted(allowed))}")
+
+
+def _check_keys(table: Mapping, allowed, path: str) -> None:
+    for key in table:
+        if key not in allowed:
+            raise _unknown(path, key, allowed)
+
+
+def _num(table: Mapping, key: str, path: str, default=None, *, integer=False) -> float:
+    if key not in table:
+        if default is None:
+            raise CaseError(f"{path}{key} is missing")
+        return default
+    v = table[key]
+    ok = isinstance(v, int) if integer else isinstance(v, (int, float))
+    if isinstance(v, bool) or not ok or (not integer and not math.isfinite(v)):
+        kind = "an integer" if integer else "a finite number"
+        raise CaseError(f"{path}{key} = {v!r} must be {kind}")
+    return v
+
+
+@dataclass(frozen=True)
+class Grid:
+    x_min: float
+    x_max: float
+    cells: int
+
+    def __post_init__(self):
+        if not self.x_max > self.x_min:
+            raise CaseError(f"grid.x_max = {self.x_max} must be greater than grid.x_min = {self.x_min}")
+        if self.cells < 4:
+            raise CaseError(f"grid.cells = {self.cells} is too small; allowed: cells >= 4")
+
+    @property
+    def dx(self) -> float:
+        return (self.x_max - self.x_min) / self.cells
+
+    @property
+    def centres(self) -> np.ndarray:
+        return self.x_min + (np.arange(self.cells) + 0.5) * self.dx
+
+
+@dataclass(frozen=True)
+class Numerics:
+    solver: str = "hllem"
+    order: int = 2
+    cfl: float = 0.9
+    cfl_max: float = 1.0
+    limiter: str = "minmod"
+    precision: str = "float64"
+
+    def __post_init__(self):
+        if self.solver not in SOLVERS:
+            raise CaseError(
+                f"numerics.solver = {self.solver!r} is not a valid option; choose one of {', '.join(SOLVERS)}"
+            )
+        if self.order not in (1, 2):
+            raise CaseError(f"numerics.order = {self.order!r} is not allowed; choose 1 or 2")
+        if not 0.0 < self.cfl <= 1.0:
+            raise CaseError(f"numerics.cfl = {self.cfl!r} is outside the allowed range (0, 1]")
+        if not self.cfl <= self.cfl_max <= 1.0:
+            raise CaseError(f"numerics.cfl_max = {self.cfl_max!r} must lie in [cfl, 1] = [{self.cfl}, 1]")
+        if self.limiter not in LIMITERS:
+            raise CaseError(
+                f"numerics.limiter = {self.limiter!r} is not a valid option; choose one of {', '.join(LIMITERS)}"
+            )
+        if self.precision not in PRECISIONS:
+            raise CaseError(
+                f"numerics.precision = {self.precision!r} is not a valid option; choose one of {', '.join(PRECISIONS)}"
+            )
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """mean + amplitude sin(2 pi t / period): a prescribed boundary value of time."""
+
+    mean: float
+    amplitude: float = 0.0
+    period: float = 1.0
+
+    def __call__(self, t: float) -> float:
+        return self.mean + self.amplitude * math.sin(2.0 * math.pi * t / self.period)
+
+
+@dataclass(frozen=True)
+class Boundary:
+    kind: str = "transmissive"
+    prescribed: Mapping[str, Sinusoid] = field(default_factory=dict)  # for inflow
+    # inflow: the outer ghost layers continue the line from the first interior cell through the
+    # prescribed value ("linear": exact for a uniform flow on a slope at second order) or repeat
+    # the prescribed value ("constant")
+    ghosts: str = "constant"
+
+    @property
+    def code(self) -> int:
+        if self.kind == "inflow" and self.ghosts == "linear":
+            return INFLOW_LINEAR
+        return BOUNDARY_KINDS[self.kind]
+
+
+@dataclass(frozen=True)
+class Case:
+    model: str
+    grid: Grid
+    initial: Mapping[str, Any]
+    numerics: Numerics = Numerics()
+    left: Boundary = Boundary()
+    right: Boundary = Boundary()
+    t_end: float = 1.0
+    snapshots: int = 10
+    max_steps: int = 50_000_000
+    parameters: Mapping[str, float] = field(default_factory=dict)
+    name: str = "case"
+    source: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    # granular model: the inline [closure] table, or {"file": "closure.json"}; empty = defaults
+    closure_table: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        spec = self.spec
+        if not self.t_end > 0:
+            raise CaseError(f"run.t_end = {self.t_end!r} must be positive")
+        if self.snapshots < 1:
+            raise CaseError(f"run.snapshots = {self.snapshots!r} must be at least 1")
+        if (self.left.kind == "periodic") != (self.right.kind == "periodic"):
+            raise CaseError("boundary: periodic must be set on both sides (left and right)")
+        for side, bc in (("left", self.left), ("right", self.right)):
+            for name in bc.prescribed:
+                if name not in spec.conserved:
+                    raise CaseError(
+                        f"boundary.{side}.{name} is not a conserved variable of {spec.name}; "
+                        f"allowed: {', '.join(spec.conserved)}"
+                    )
+        for key, value in self.parameters.items():
+            if key not in spec.defaults:
+                raise _unknown("parameters.", key, spec.defaults)
+        if self.closure_table and not spec.uses_closure:
+            raise CaseError(f"[closure] is only used by models with a closure, not by {spec.name}")
+        if spec.uses_closure:
+            from continuum.models.registry import _gr_check_params
+            _gr_check_params(self.parameter_values)
+        kinds = INITIAL_KINDS.get(self.model, {})
+        if self.initial.get("kind") not in kinds:
+            raise CaseError(
+                f"initial.kind = {self.initial.get('kind')!r} is not a valid option for {self.model}; "
+                f"choose one of {', '.join(kinds)}"
+            )
+        # Build the initial state once here so bad states fail before the run.
+        spec.check_primitive(self.initial_primitive())
+
+    # -- derived values ----------------------------------------------------
+    @property
+    def spec(self) -> ModelSpec:
+        return get_model(self.model)
+
+    @property
+    def closure(self):
+        """The continuum.closures.Closure of a granular case (None for models without one)."""
+        if not self.spec.uses_closure:
+            return None
+        from continuum.models.closures import Closure
+
+        table = dict(self.closure_table)
+        if "file" in table:
+            # the file, with the case's own inline values pinned over it: a scene may fix what its
+            # physics dictates whatever the calibration says (the compact dam break: alpha_cu = 1)
+            base = Closure.from_json(table.pop("file"))
+            if not table:
+                return base
+            pinned = Closure.from_mapping(table)           # validates the pinned keys and values
+            values = {k: getattr(pinned, k) for k in table if k != "relation"}
+            note = ", ".join(f"{k} = {v:g} (file: {getattr(base, k):g})" for k, v in values.items())
+            return dataclasses.replace(base, **values, source=f"{base.source}, with the case's {note}")
+        return Closure.from_mapping(table, source="inline [closure] table" if table else
+                                    "defaults (thesis values, see continuum/models/closures.py)")
+
+    def with_closure(self, path) -> "Case":
+        """The same case with its closure read from a closure.json file (``--closure``); values
+        the case's [closure] table gives inline stay pinned over the file's."""
+        table = {k: v for k, v in self.closure_table.items() if k != "file"}
+        return dataclasses.replace(self, closure_table={**table, "file": str(path)})
+
+    @property
+    def parameter_values(self) -> dict:
+        values = dict(self.spec.defaults)
+        values.update(self.parameters)
+        if self.spec.uses_closure:
+            values.update(self.closure.values())
+        return values
+
+    def initial_primitive(self) -> dict:
+        fn = INITIAL_KINDS[self.model][self.initial["kind"]]
+        return fn(self.grid.centres, self.initial, self.parameter_values)
+
+    def to_dict(self) -> dict:
+        out = dict(self.source) if self.source else {"model": self.model, "name": self.name}
+        if self.spec.uses_closure:
+            cl = self.closure
+            out["closure"] = {**cl.to_json_dict(), "source": cl.source}
+        return out
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True, default=str)
+
+    # -- construction ------------------------------------------------------
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Case":
+        path = Path(path)
+        if not path.is_file():
+            raise CaseError(f"case file {str(path)!r} does not exist")
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise CaseError(f"case file {str(path)!r} is not valid TOML: {exc}") from None
+        data.setdefault("name", path.stem)
+        cl = data.get("closure")
+        if isinstance(cl, dict) and isinstance(cl.get("file"), str) and not Path(cl["file"]).is_absolute():
+            cl["file"] = str(path.parent / cl["file"])   # relative to the case file
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Case":
+        _check_keys(data, _TOP_KEYS, "")
+        if "model" not in data:
+            raise CaseError("model is missing; choose one of the registered models")
+        get_model(data["model"])
+        for section in ("grid", "initial"):
+            if section not in data or not isinstance(data[section], Mapping):
+                raise CaseError(f"[{section}] is missing")
+        for section, allowed in _SECTION_KEYS.items():
+            if section in data:
+                _check_keys(data[section], allowed, f"{section}.")
+        g = data["grid"]
+        grid = Grid(
+            float(_num(g, "x_min", "grid.")), float(_num(g, "x_max", "grid.")),
+            int(_num(g, "cells", "grid.", integer=True)),
+        )
+        n = data.get("numerics", {})
+        numerics = Numerics(
+            solver=str(n.get("solver", "hllem")),
+            order=n.get("order", 2),
+            cfl=float(_num(n, "cfl", "numerics.", 0.9)),
+            cfl_max=float(_num(n, "cfl_max", "numerics.", 1.0)),
+            limiter=str(n.get("limiter", "minmod")),
+            precision=str(n.get("precision", "float64")),
+        )
+        b = data.get("boundary", {})
+        left = _boundary(b.get("left", "transmissive"), "left")
+        right = _boundary(b.get("right", "transmissive"), "right")
+        r = data.get("run", {})
+        return cls(
+            model=data["model"],
+            grid=grid,
+            initial=dict(data["initial"]),
+            numerics=numerics,
+            left=left,
+            right=right,
+            t_end=float(_num(r, "t_end", "run.", 1.0)),
+            snapshots=int(_num(r, "snapshots", "run.", 10, integer=True)),
+            max_steps=int(_num(r, "max_steps", "run.", 50_000_000, integer=True)),
+            parameters={k: float(_num(data.get("parameters", {}), k, "parameters."))
+                        for k in data.get("parameters", {})},
+            name=str(data.get("name", "case")),
+            source=json.loads(json.dumps(data, default=str)),
+            closure_table=_closure_table(data.get("closure", {})),
+        )
+
+
+def _closure_table(value: Any) -> dict:
+    if not isinstance(value, Mapping):
+        raise CaseError(f"closure = {value!r} must be a table (inline values or file = 'closure.json')")
+    return dict(value)
+
+
+def _boundary(value: Any, side: str) -> Boundary:
+    path = f"boundary.{side}"
+    if isinstance(value, str):
+        if value not in BOUNDARY_KINDS or value == "inflow":
+            allowed = [k for k in BOUNDARY_KINDS if k != "inflow"] + ["{ kind = 'inflow', ... }"]
+            raise CaseError(f"{path} = {value!r} is not a valid option; choose one of {', '.join(allowed)}")
+        return Boundary(kind=value)
+    if isinstance(value, Mapping):
+        kind = value.get("kind", "inflow")
+        if kind != "inflow":
+            raise CaseError(f"{path}.kind = {kind!r}: a table is only used for kind = 'inflow'")
+        prescribed = {}
+        ghosts = value.get("ghosts", "constant")
+        if ghosts not in ("constant", "linear"):
+            raise CaseError(f"{path}.ghosts = {ghosts!r} is not a valid option; choose one of constant, linear")
+        for name, spec in value.items():
+            if name in ("kind", "ghosts"):
+                continue
+            if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+                prescribed[name] = Sinusoid(float(spec))
+            elif isinstance(spec, Mapping):
+                _check_keys(spec, {"mean", "amplitude", "period"}, f"{path}.{name}.")
+                period = float(_num(spec, "period", f"{path}.{name}.", 1.0))
+                if period <= 0:
+                    raise CaseError(f"{path}.{name}.period = {period} must be positive")
+                prescribed[name] = Sinusoid(
+                    float(_num(spec, "mean", f"{path}.{name}.")),
+                    float(_num(spec, "amplitude", f"{path}.{name}.", 0.0)),
+                    period,
+                )
+            else:
+                raise CaseError(f"{path}.{name} = {spec!r} must be a number or a table {{mean, amplitude, period}}")
+        if not prescribed:
+            raise CaseError(f"{path}: an inflow must prescribe at least one conserved variable")
+        return Boundary(kind="inflow", prescribed=prescribed, ghosts=ghosts)
+    raise CaseError(f"{path} = {value!r} must be a boundary name or an inflow table")

@@ -1,0 +1,252 @@
+"""One explicit finite volume step of a path-conservative scheme (numba kernels).
+
+    Q_i^{n+1} = Q_i^n - dt/dx (D+_{i-1/2} + D-_{i+1/2} + internal_i) + dt S_i
+
+First order: piecewise-constant states, no internal term. Second order:
+MUSCL-Hancock. Cells are reconstructed linearly in the model's reconstruction
+variables (for shallow water the free surface, so the lake at rest stays
+exact), the boundary values are advanced half a step with the cell's own
+path-conservative jump, and the internal term is the same jump between the
+evolved boundary values. A cell whose reconstruction or predictor leaves the
+admissible set (negative depth) falls back to first order.
+
+State arrays are (cells + 2 ng, 3) with ``ng`` ghost cells on each side,
+filled by ``fill_ghosts`` before each step. Values are loaded into float64
+tuples, so float32 storage only rounds what is stored.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+from numba import literally
+
+from continuum.models import model_table as mt
+from continuum.core.reconstruction import limited_slope
+from continuum.core.riemann import fluctuations_fluxes, path_jump, path_jump_fluxes
+
+N_GHOST = 2
+PRECISIONS = {"float64": np.float64, "float32": np.float32}  # the working arrays' float type
+
+TRANSMISSIVE = 0
+WALL = 1
+PERIODIC = 2
+INFLOW = 3
+INFLOW_LINEAR = 4   # inflow whose outer ghost layers extend the line interior -> prescribed value
+
+
+@nb.njit(cache=True)
+def _load(a, i):
+    return (float(a[i, 0]), float(a[i, 1]), float(a[i, 2]))
+
+
+@nb.njit(cache=True)
+def _store(a, i, q):
+    a[i, 0] = q[0]
+    a[i, 1] = q[1]
+    a[i, 2] = q[2]
+
+
+@nb.njit(cache=True)
+def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right, mask_right, momentum):
+    """Fill ghost cells for transmissive, wall, periodic or inflow boundaries.
+
+    Inflow prescribes the components with mask = 1 (values given for this time)
+    and extrapolates the others from the first interior cell. INFLOW_LINEAR puts
+    the prescribed value in the first ghost layer and continues the line from the
+    first interior cell through it in the outer ones (a uniform flow on a slope is
+    then exact at second order too).
+    """
+    n_total, nv = q.shape
+    n = n_total - 2 * ng
+    for g in range(ng):
+        il = ng - 1 - g
+        ir = ng + n + g
+        if kind_left == PERIODIC:
+            src = ng + n - 1 - g
+        elif kind_left == WALL:
+            src = ng + g
+        else:
+            src = ng
+        for k in range(nv):
+            q[il, k] = q[src, k]
+        if kind_left == WALL:
+            q[il, momentum] = -q[src, momentum]
+        elif kind_left == INFLOW or kind_left == INFLOW_LINEAR:
+            step = g if kind_left == INFLOW_LINEAR else 0
+            for k in range(nv):
+                if mask_left[k]:
+                    q[il, k] = value_left[k] + step * (value_left[k] - q[ng, k])
+        if kind_right == PERIODIC:
+            src = ng + g
+        elif kind_right == WALL:
+            src = ng + n - 1 - g
+        else:
+            src = ng + n - 1
+        for k in range(nv):
+            q[ir, k] = q[src, k]
+        if kind_right == WALL:
+            q[ir, momentum] = -q[src, momentum]
+        elif kind_right == INFLOW or kind_right == INFLOW_LINEAR:
+            step = g if kind_right == INFLOW_LINEAR else 0
+            for k in range(nv):
+                if mask_right[k]:
+                    q[ir, k] = value_right[k] + step * (value_right[k] - q[ng + n - 1, k])
+
+
+# The Python-facing kernels below branch once on the model id and call their
+# worker with the id as a compile-time constant (numba ``literally``): each
+# model then gets its own machine code, and one model's kernels never bloat
+# another's loop (with the granular model in the table, an unspecialised step
+# ran shallow water at half speed). One line per registered model id.
+
+
+@nb.njit(cache=True)
+def max_speed(model, q, p, ng):
+    """Largest |eigenvalue| over the interior cells (for choosing dt)."""
+    if model == 0:
+        return _max_speed(0, q, p, ng)
+    return _max_speed(1, q, p, ng)
+
+
+@nb.njit(cache=True)
+def _max_speed(model, q, p, ng):
+    literally(model)
+    s = 0.0
+    for i in range(ng, q.shape[0] - ng):
+        a = mt.max_abs_speed(model, _load(q, i), p)
+        if a > s:
+            s = a
+    return s
+
+
+@nb.njit(cache=True)
+def _faces(model, limiter, wm, w0, wp, q0, p, half, half_dt):
+    """Boundary-extrapolated, half-step-evolved (left, right) face states of one cell."""
+    s0 = 0.5 * limited_slope(limiter, w0[0] - wm[0], wp[0] - w0[0])
+    s1 = 0.5 * limited_slope(limiter, w0[1] - wm[1], wp[1] - w0[1])
+    s2 = 0.5 * limited_slope(limiter, w0[2] - wm[2], wp[2] - w0[2])
+    ql = mt.from_reconstruction(model, (w0[0] - s0, w0[1] - s1, w0[2] - s2), p)
+    qr = mt.from_reconstruction(model, (w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
+    if not (mt.face_admissible(model, ql, q0, p) and mt.face_admissible(model, qr, q0, p)):
+        return q0, q0
+    # Hancock predictor: both faces move by the cell's own jump over dt/2, with the
+    # stiff source (friction) over dt/2, so a friction-held flow stays held.
+    a = path_jump(model, ql, qr, p)
+    ql = mt.predictor_source(model, ql, (ql[0] - half * a[0], ql[1] - half * a[1], ql[2] - half * a[2]),
+                             p, half_dt)
+    qr = mt.predictor_source(model, qr, (qr[0] - half * a[0], qr[1] - half * a[1], qr[2] - half * a[2]),
+                             p, half_dt)
+    if not (mt.face_admissible(model, ql, q0, p) and mt.face_admissible(model, qr, q0, p)):
+        return q0, q0
+    return ql, qr
+
+
+@nb.njit(cache=True)
+def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux):
+    """See ``_advance``; specialised on the model id."""
+    if model == 0:
+        return _advance(0, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux)
+    return _advance(1, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux)
+
+
+@nb.njit(cache=True)
+def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux):
+    """One step from q (ghosts filled) into q_new (interior cells), in one pass.
+
+    The second-order face states are computed on the fly from a sliding window
+    of three cells, so no face arrays go through memory. Returns
+
+        (largest signal speed the Riemann solvers used,
+         largest |eigenvalue| of the new state,
+         first inadmissible or non-finite new cell (interior index) or -1,
+         mixture volume removed by the source)
+
+    boundary_flux[0] and [1] receive the numerical fluxes F(ql) + D- through
+    the left and right boundary faces (meaningful for the conservative
+    components), so that a run can close its conservation budget.
+    """
+    literally(model)
+    n = q.shape[0] - 2 * ng
+    r = dt / dx
+    half = 0.5 * r
+    half_dt = 0.5 * dt
+    second = order == 2
+    if second:
+        wa = mt.to_reconstruction(model, _load(q, ng - 2), p)
+        wb = mt.to_reconstruction(model, _load(q, ng - 1), p)
+        wc = mt.to_reconstruction(model, _load(q, ng), p)
+        _, qr_prev = _faces(model, limiter, wa, wb, wc, _load(q, ng - 1), p, half, half_dt)
+        wd = mt.to_reconstruction(model, _load(q, ng + 1), p)
+        ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, ng), p, half, half_dt)
+        wb, wc = wc, wd  # window now centred on cell ng + 1 (wb = w_ng, wc = w_{ng+1})
+    else:
+        qr_prev = _load(q, ng - 1)
+        ql_next = _load(q, ng)
+        qr_next = ql_next
+    f_prev = mt.flux(model, qr_prev, p)
+    f_next = mt.flux(model, ql_next, p)
+    dm, dp_prev, smax = fluctuations_fluxes(solver, model, qr_prev, ql_next, f_prev, f_next, p)
+    for k in range(3):
+        boundary_flux[0, k] = f_prev[k] + dm[k]
+    removed = 0.0
+    s_new = 0.0
+    bad = -1
+    # Each state's flux is computed once: f_l / f_r are the fluxes of cell i's
+    # faces, f_next that of the left face of cell i + 1.
+    f_l = f_next
+    for i in range(ng, ng + n):
+        q0 = _load(q, i)
+        ql_i = ql_next
+        qr_i = qr_next
+        if second:
+            wd = mt.to_reconstruction(model, _load(q, i + 2), p)
+            ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p, half, half_dt)
+            wb, wc = wc, wd
+            f_r = mt.flux(model, qr_i, p)
+        else:
+            ql_next = _load(q, i + 1)
+            qr_next = ql_next
+            f_r = f_l
+        f_next = mt.flux(model, ql_next, p)
+        dm, dp, s = fluctuations_fluxes(solver, model, qr_i, ql_next, f_r, f_next, p)
+        if s > smax:
+            smax = s
+        if second:
+            a = path_jump_fluxes(model, ql_i, qr_i, f_l, f_r, p)
+            qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
+                  q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
+                  q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
+        else:
+            qn = (q0[0] - r * (dp_prev[0] + dm[0]),
+                  q0[1] - r * (dp_prev[1] + dm[1]),
+                  q0[2] - r * (dp_prev[2] + dm[2]))
+        qn, lost = mt.source_step(model, qn, p, dt)
+        removed += lost
+        _store(q_new, i, qn)
+        if bad < 0:
+            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
+                    or not mt.admissible(model, qn, p):
+                bad = i - ng
+            else:
+                a_new = mt.max_abs_speed(model, qn, p)
+                if a_new > s_new:
+                    s_new = a_new
+        dp_prev = dp
+        f_l = f_next
+    for k in range(3):
+        boundary_flux[1, k] = f_r[k] + dm[k]
+    return smax, s_new, bad, removed
+
+
+@nb.njit(cache=True)
+def first_bad_cell(model, q, p, ng):
+    """Index (interior numbering) of the first non-finite or inadmissible cell, or -1."""
+    for i in range(ng, q.shape[0] - ng):
+        qi = _load(q, i)
+        if not (math.isfinite(qi[0]) and math.isfinite(qi[1]) and math.isfinite(qi[2])):
+            return i - ng
+        if not mt.admissible(model, qi, p):
+            return i - ng
+    return -1

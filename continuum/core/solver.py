@@ -1,0 +1,171 @@
+"""The time loop: CFL-adaptive steps, rejection and retry, snapshots, failure reports.
+
+    solution = solve(Case.from_toml("case.toml"))
+
+A step whose realised Courant number (from the signal speeds the Riemann
+solvers actually used, including the half-step states of the second-order
+scheme) exceeds ``cfl_max`` is rejected and retried with a smaller dt; so is a
+step that leaves the admissible set. If retrying cannot save it, the run stops
+with a NumericalFailure naming the time, the step, the cell and its state.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+
+from continuum.errors import NumericalFailure
+from continuum.core.reconstruction import LIMITERS
+from continuum.core.riemann import SOLVERS
+from continuum.core.scheme import N_GHOST, PRECISIONS, advance, fill_ghosts, max_speed
+
+if TYPE_CHECKING:  # the core takes a Case and returns a Solution, but needs neither module to run
+    from continuum.cases.case import Case
+    from continuum.cases.solution import Solution
+
+MAX_RETRIES = 8
+
+
+@dataclass
+class Progress:
+    """Prints simulated time, steps per second and the time left, every ``every`` seconds."""
+
+    every: float = 2.0
+    stream: object = sys.stderr
+    _last: float = 0.0
+
+    def __call__(self, t: float, t_end: float, steps: int, started: float) -> None:
+        now = time.perf_counter()
+        if self._last == 0.0:
+            self._last = started
+        if now - self._last < self.every:
+            return
+        self._last = now
+        elapsed = now - started
+        rate = steps / elapsed if elapsed > 0 else 0.0
+        left = elapsed * (t_end - t) / t if t > 0 else float("nan")
+        print(f"  t = {t:.4g} / {t_end:.4g} s, {steps} steps, {rate:.0f} steps/s, about {left:.0f} s left",
+              file=self.stream, flush=True)
+
+
+class State:
+    """Mutable working arrays of one run (kept out of the frozen Case)."""
+
+    def __init__(self, case: Case):
+        spec = case.spec
+        self.spec = spec
+        self.case = case
+        self.p = spec.param_vector(case.parameter_values)
+        dtype = PRECISIONS[case.numerics.precision]
+        n, nv, ng = case.grid.cells, spec.n_vars, N_GHOST
+        self.q = np.zeros((n + 2 * ng, nv), dtype=dtype)
+        self.q[ng:ng + n] = spec.to_conserved(case.initial_primitive(), self.p)
+        self.q_new = self.q.copy()
+        self.boundary_flux = np.zeros((2, nv), dtype=np.float64)
+        self.value = {side: np.zeros(nv) for side in ("left", "right")}
+        self.mask = {side: np.zeros(nv, dtype=np.bool_) for side in ("left", "right")}
+        for side, bc in (("left", case.left), ("right", case.right)):
+            for name in bc.prescribed:
+                self.mask[side][spec.conserved.index(name)] = True
+
+    @property
+    def interior(self) -> np.ndarray:
+        ng = N_GHOST
+        return self.q[ng:ng + self.case.grid.cells]
+
+    def fill(self, t: float) -> None:
+        c = self.case
+        for side, bc in (("left", c.left), ("right", c.right)):
+            for name, fn in bc.prescribed.items():
+                self.value[side][self.spec.conserved.index(name)] = fn(t)
+        fill_ghosts(self.q, N_GHOST, c.left.code, c.right.code, self.value["left"], self.mask["left"],
+                    self.value["right"], self.mask["right"], self.spec.momentum_index)
+
+
+def _snapshot(state: State) -> dict:
+    return state.spec.to_primitive(state.interior, state.p)
+
+
+def solve(case: Case, progress: Callable | None = None) -> Solution:
+    from continuum.cases.solution import Solution
+
+    num = case.numerics
+    spec = case.spec
+    state = State(case)
+    model_id = spec.model_id
+    solver_id = SOLVERS[num.solver].solver_id
+    limiter_id = LIMITERS[num.limiter]
+    dx = case.grid.dx
+    ng = N_GHOST
+    out_times = np.linspace(0.0, case.t_end, case.snapshots + 1)
+    frames = [_snapshot(state)]
+    budget0 = state.interior.sum(axis=0, dtype=np.float64) * dx
+    boundary_in = np.zeros(spec.n_vars)     # time-integrated net inflow through both ends
+    removed_total = 0.0
+    t = 0.0
+    steps = rejected = 0
+    next_out = 1
+    started = time.perf_counter()
+    dt_prev = None
+    s = None
+    while next_out <= case.snapshots:
+        if steps >= case.max_steps:
+            raise NumericalFailure(f"run.max_steps = {case.max_steps} reached at t = {t:.6g} s before t_end")
+        state.fill(t)
+        if s is None:
+            s = max_speed(model_id, state.q, state.p, ng)
+        target = out_times[next_out]
+        dt = num.cfl * dx / s if s > 0 else target - t
+        if dt_prev is not None:
+            dt = min(dt, 2.0 * dt_prev)   # limit growth so a quiet state cannot hide a fast front
+        dt = min(dt, target - t)
+        for attempt in range(MAX_RETRIES + 1):
+            used, s_new, bad, removed = advance(model_id, solver_id, num.order, limiter_id, state.q,
+                                                state.q_new, state.p, dt, dx, ng, state.boundary_flux)
+            # A posteriori CFL: the speeds of the new state count too, so a step that
+            # created fast waves (near-vacuum, strong rarefactions) is not accepted.
+            courant = dt * max(used, s_new) / dx if bad < 0 else np.inf
+            if courant <= num.cfl_max * (1.0 + 1e-12) and bad < 0:
+                break
+            rejected += 1
+            if attempt == MAX_RETRIES:
+                if bad >= 0:
+                    x = case.grid.centres[bad]
+                    cell_state = dict(zip(spec.conserved, state.q_new[ng + bad].tolist()))
+                    raise NumericalFailure(
+                        f"non-admissible state at t = {t:.6g} s (step {steps}, dt = {dt:.3g} s) in cell {bad} "
+                        f"(x = {x:.6g} m): {cell_state}"
+                    )
+                raise NumericalFailure(
+                    f"Courant number {courant:.3g} > cfl_max {num.cfl_max} at t = {t:.6g} s (step {steps}) "
+                    f"even after {MAX_RETRIES} retries"
+                )
+            dt = dt * (0.9 * num.cfl / courant if bad < 0 else 0.5)
+        boundary_in += dt * (state.boundary_flux[0] - state.boundary_flux[1])
+        removed_total += removed * dx   # the kernels report per-cell depths; volume per unit width
+        state.q, state.q_new = state.q_new, state.q
+        t = t + dt if t + dt < target * (1 - 1e-14) else target
+        dt_prev = dt
+        s = s_new
+        steps += 1
+        if t >= target:
+            frames.append(_snapshot(state))
+            next_out += 1
+        if progress is not None:
+            progress(t, case.t_end, steps, started)
+    wall = time.perf_counter() - started
+    budget = state.interior.sum(axis=0, dtype=np.float64) * dx
+    errors = {}
+    for k in spec.budget_components:
+        scale = max(abs(budget0[k]), abs(budget[k]), 1e-300)
+        errors[spec.conserved[k]] = float(abs(budget[k] - budget0[k] - boundary_in[k]) / scale)
+    fields = {name: np.stack([f[name] for f in frames]) for name in frames[0]}
+    scheme = f"{num.solver}, order {num.order}" + (f", {num.limiter}" if num.order == 2 else "")
+    return Solution(
+        x=case.grid.centres, t=out_times, fields=fields, case_json=case.to_json(), scheme=scheme,
+        cells=case.grid.cells, steps=steps, rejected_steps=rejected, wall_time=wall,
+        conservation_error=errors, removed_volume=removed_total,
+    )

@@ -1,0 +1,239 @@
+"""Depth-integrated dry granular flow over an erodible bed (thesis 7.4.1), as numba kernels.
+
+Conserved state Q = (C h + C* z_b, h + z_b, alpha C h U): solids in the flowing
+layer and the bed, mixture (flowing layer + bed) elevation, solids momentum.
+
+    dQ1/dt + d(alpha C h U)/dx                                   = 0
+    dQ2/dt + d(h U)/dx                                           = 0
+    dQ3/dt + d(beta C h U^2 + g C h^2 / 2)/dx + g C h dz_b/dx     = -C g h sin(phi)
+
+The bed slope enters as the non-conservative product with z_b = Q2 - h(Q),
+so B(Q) dQ = (0, 0, g W (dQ2 - grad h . dQ)) with W = C h.
+
+Primitive recovery (exact, closed form for the dilatancy closure
+C = C* E1 / (E1 + alpha Fr d/h)): with M = C* Q2 - Q1 = (C* - C) h and
+K = |Q3| d / (E1 sqrt g), the closure is M h^(3/2) = K, so
+
+    h = (K / M)^(2/3),  C h = C* h - M,  U = Q3 / (alpha C h),  z_b = Q2 - h.
+
+Where that map has no answer the kernels use a documented rest representation
+(see docs/granular-model.md):
+
+- rest (Q3 = 0): the closure gives C = C* for any h, so (Q1, Q2) cannot tell a
+  resting layer from the bed. Rest is represented by a resting layer h_r =
+  n_r d thick (the thesis's first arrest limit h -> d) with the concentration
+  C_r = C* (1 - eps_r): M_r = eps_r C* h_r. It carries weight, so it feels the
+  surface slope, and friction holds it exactly while |d eta/dx| <= sin(phi)
+  (a Coulomb failure test); it flows where the surface is steeper.
+- the flowing depth is h = clamp((K/max(M, M_r))^(2/3), h_r, h_cap): below h_r
+  the layer is the resting layer (its concentration C* - M/h_r follows the
+  solids it holds); where M < M_r (compact material set in motion, where the
+  closure's h -> infinity) the depth is taken as if the layer held M_r. h_cap
+  is the erodible column above the rigid base, eta - z_rigid (regime BASE: the
+  whole column flows), or the safety bound h_max where no rigid base is given.
+- M < 0 (C > C*) cannot be on the closure: the source step dilates such a cell
+  back to C* (it adds the mixture volume -M/C*, solids untouched).
+- C < 0 (more air than the closure allows at this momentum: friction stopped
+  the solids faster than the air left): the layer arrests (deposition).
+
+Parameters p: see the P_* indices; built by ``continuum.models.registry``. The kernels
+take and return 3-tuples (the core's interface, docs/contracts.md); the
+Jacobian is computed as a 9-tuple so eigenvalues stay off the heap too.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+N_VARS = 3
+P_G = 0
+P_CSTAR = 1
+P_E1 = 2
+P_ALPHA = 3
+P_BETA = 4
+P_SINPHI = 5
+P_D = 6
+P_HREST = 7        # resting-layer depth h_r [m]
+P_CREST = 8        # resting-layer concentration C_r
+P_HMAX = 9         # largest flowing depth the closure may mobilise [m]
+P_KAPPA = 10       # d / (E1 sqrt g)
+P_RELATION = 11    # concentration closure code (0: dilatancy)
+P_WEPS = 12        # C h below which a layer counts as empty (half the resting layer's) [m]
+P_ZRIGID = 13      # elevation of the non-erodible base [m] (-1e30: none)
+N_PARAMS = 14
+
+# regimes of the depth recovery
+REST = 0           # h clamped to h_r (includes Q3 = 0)
+FREE = 1           # h from the closure
+CAPPED = 2         # h clamped to h_max
+FLOOR = 3          # h from the closure with M floored at M_r
+BASE = 4           # h = eta - z_rigid: the whole erodible column flows
+
+
+@nb.njit(cache=True)
+def _depth_cap(q, p):
+    """(largest flowing depth, regime there): the material above the non-erodible base,
+    eta - z_rigid, or the safety bound h_max; never below the resting layer."""
+    h_base = q[1] - p[P_ZRIGID]
+    if h_base < p[P_HMAX]:
+        return max(h_base, p[P_HREST]), BASE
+    return p[P_HMAX], CAPPED
+
+
+@nb.njit(cache=True)
+def _recover(q, p):
+    """(h, W = C h, regime) from Q. Never fails: every Q maps to h in [h_r, h_cap], 0 <= W <= C* h.
+
+    The closure depth is (K / max(M, M_r))^(2/3): a layer holding less excess air
+    than the resting layer (M < M_r, compact material set in motion) takes its
+    depth as if it held M_r, so h stays finite and continuous as M -> 0. Where the
+    closure asks for more than the erodible column holds (eta - z_rigid), the whole
+    column flows: h = eta - z_rigid and C = C* - M/h (regime BASE).
+    """
+    cs = p[P_CSTAR]
+    h_r = p[P_HREST]
+    h_cap, cap_regime = _depth_cap(q, p)
+    m = cs * q[1] - q[0]
+    m_r = (cs - p[P_CREST]) * h_r
+    me = max(m, m_r)
+    k = p[P_KAPPA] * abs(q[2])
+    regime = REST
+    h = h_r
+    if k > me * h_r * math.sqrt(h_r) and h_cap > h_r:
+        if k >= me * h_cap * math.sqrt(h_cap):
+            h = h_cap
+            regime = cap_regime
+        else:
+            h = (k / me) ** (2.0 / 3.0)
+            regime = FREE if m >= m_r else FLOOR
+    w = cs * h - max(m, 0.0)
+    if w < 0.0:
+        w = 0.0
+    return h, w, regime
+
+
+@nb.njit(cache=True)
+def _inv_w(w, w_eps):
+    # 1/W away from an empty layer, smoothly to 0 as W -> 0 (like shallow water's dry velocity).
+    if w >= w_eps:
+        return 1.0 / w
+    return 2.0 * w / (w * w + w_eps * w_eps)
+
+
+@nb.njit(cache=True)
+def _dinv_w(w, w_eps):
+    if w >= w_eps:
+        return -1.0 / (w * w)
+    den = w * w + w_eps * w_eps
+    return 2.0 * (w_eps * w_eps - w * w) / (den * den)
+
+
+@nb.njit(cache=True)
+def _grad_h(q, p, h, regime):
+    if regime == FREE:
+        m = p[P_CSTAR] * q[1] - q[0]
+        c = (2.0 / 3.0) * h
+        return (c / m, -c * p[P_CSTAR] / m, c / q[2])
+    if regime == FLOOR:
+        return (0.0, 0.0, (2.0 / 3.0) * h / q[2])
+    if regime == BASE:
+        return (0.0, 1.0, 0.0)
+    return (0.0, 0.0, 0.0)
+
+
+@nb.njit(cache=True)
+def _grad_w(q, p, h, w, regime):
+    """grad of W = C* h - max(M, 0) (zero where W is clamped at 0)."""
+    if w <= 0.0:
+        return (0.0, 0.0, 0.0)
+    cs = p[P_CSTAR]
+    g0, g1, g2 = _grad_h(q, p, h, regime)
+    if cs * q[1] - q[0] > 0.0:
+        return (cs * g0 + 1.0, cs * g1 - cs, cs * g2)
+    return (cs * g0, cs * g1, cs * g2)
+
+
+@nb.njit(cache=True)
+def primitive(q, p):
+    """(h, U, z_b, C, eta) of the state q."""
+    h, w, regime = _recover(q, p)
+    return h, q[2] * _inv_w(w, p[P_WEPS]) / p[P_ALPHA], q[1] - h, w / h, q[1]
+
+
+@nb.njit(cache=True)
+def primitives(q, p, out):
+    for i in range(q.shape[0]):
+        h, u, zb, c, eta = primitive((q[i, 0], q[i, 1], q[i, 2]), p)
+        out[i, 0] = h
+        out[i, 1] = u
+        out[i, 2] = zb
+        out[i, 3] = c
+        out[i, 4] = eta
+
+
+@nb.njit(cache=True)
+def flux(q, p):
+    """(alpha C h U, h U, beta C h U^2); the hydrostatic g C h^2/2 is in ``ncp`` (see there)."""
+    h, w, regime = _recover(q, p)
+    a = p[P_ALPHA]
+    iw = _inv_w(w, p[P_WEPS])
+    q3 = q[2]
+    return (q3, h * q3 * iw / a, p[P_BETA] * q3 * q3 * iw / (a * a))
+
+
+@nb.njit(cache=True)
+def ncp(q, dq, p):
+    """B(q) dq for the pressure and bed-slope terms together.
+
+    d(g C h^2/2) + g C h dz_b = g W dQ2 + (g h^2 / 2) dC (W = C h, Q2 = h + z_b):
+    the same quasi-linear matrix, and the same path integral as the flux form
+    for an exact quadrature. Written this way the integrand stays smooth where
+    the recovered depth h changes regime between two cells (C stays near C* there
+    while h may jump), so the 3-point Gauss-Legendre rule stays accurate;
+    integrating d(z_b) = dQ2 - dh directly would not be.
+    """
+    h, w, regime = _recover(q, p)
+    gw0, gw1, gw2 = _grad_w(q, p, h, w, regime)
+    g0, g1, g2 = _grad_h(q, p, h, regime)
+    dw = gw0 * dq[0] + gw1 * dq[1] + gw2 * dq[2]
+    dh = g0 * dq[0] + g1 * dq[1] + g2 * dq[2]
+    dc = (dw * h - w * dh) / (h * h)
+    return (0.0, 0.0, p[P_G] * (w * dq[1] + 0.5 * h * h * dc))
+
+
+@nb.njit(cache=True)
+def to_reconstruction(q, p):
+    """(eta = Q2, M = C* Q2 - Q1, Q3): uniform or linear at rest and in uniform flow."""
+    return (q[1], p[P_CSTAR] * q[1] - q[0], q[2])
+
+
+@nb.njit(cache=True)
+def from_reconstruction(w, p):
+    return (p[P_CSTAR] * w[0] - w[1], w[0], w[2])
+
+
+@nb.njit(cache=True)
+def admissible(q, p):
+    """Finite, and C <= C* (M >= 0 up to round-off of the bed's solids)."""
+    if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])):
+        return False
+    m = p[P_CSTAR] * q[1] - q[0]
+    return m >= -1e-12 * (abs(q[0]) + p[P_CSTAR] * p[P_HREST])
+
+
+@nb.njit(cache=True)
+def face_admissible(qf, q0, p):
+    """A second-order face state qf of the cell q0 is usable: admissible, and its velocity
+    no faster than the cell's own speed plus its gravity-wave speed. The reconstruction is
+    linear in (eta, M, Q3), but U = Q3 / (alpha C h) is not: where the face's layer is
+    nearly empty (C h -> 0) a bounded Q3 gives an unbounded U, and such a face would feed
+    the Riemann solvers speeds the cell never had."""
+    if not admissible(qf, p):
+        return False
+    h0, w0, r0 = _recover(q0, p)
+    hf, wf, rf = _recover(qf, p)
+    a = p[P_ALPHA]
+    u0 = abs(q0[2]) * _inv_w(w0, p[P_WEPS]) / a
+    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / a
+    return uf <= 2.0 * u0 + math.sqrt(p[P_G] * max(h0, hf))

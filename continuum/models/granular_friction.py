@@ -1,0 +1,133 @@
+"""Coulomb bed friction of the granular model, applied implicitly (it stops a flow,
+never reverses it), in the time step and in the second-order predictor.
+State and parameters: :mod:`continuum.models.granular`.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from continuum.models.granular import (
+    P_CREST,
+    P_CSTAR,
+    P_G,
+    P_HREST,
+    P_KAPPA,
+    P_SINPHI,
+    P_WEPS,
+    _depth_cap,
+    _recover,
+)
+
+
+@nb.njit(cache=True)
+def _friction(q, p, dt):
+    """|Q3| after the Coulomb friction over dt, by backward Euler: x + dt g sin(phi) W(x) = |Q3|.
+
+    W(x) is the C h of the state with |Q3| = x (M and Q2 fixed); it grows with x,
+    so the solution is unique, lies in [0, |Q3|] (friction never reverses the
+    flow) and is 0 exactly when |Q3| <= dt g sin(phi) W(0): the force of one step
+    is weighed against the friction of the layer it acted on (a Coulomb test).
+    """
+    cs = p[P_CSTAR]
+    h_r = p[P_HREST]
+    h_cap, _ = _depth_cap(q, p)
+    kappa = p[P_KAPPA]
+    c = dt * p[P_G] * p[P_SINPHI]
+    qs = abs(q[2])
+    m = cs * q[1] - q[0]
+    mp = max(m, 0.0)
+    me = max(m, (cs - p[P_CREST]) * h_r)
+    w_rest = max(cs * h_r - mp, 0.0)
+    if qs <= c * w_rest:
+        return 0.0
+    # the layer stays h_r deep while kappa x <= M_e h_r^1.5
+    x = qs - c * w_rest
+    if kappa * x <= me * h_r * math.sqrt(h_r) or h_cap <= h_r:
+        return x
+    # closure depth h = (kappa x / M_e)^(2/3): with y = x^(1/3), y^3 + A y^2 - B = 0
+    a = c * cs * (kappa / me) ** (2.0 / 3.0)
+    b = qs + c * mp
+    y = min(b ** (1.0 / 3.0), math.sqrt(b / a))   # an upper bound: Newton decreases monotonically
+    for _ in range(60):
+        f = y * y * y + a * y * y - b
+        df = 3.0 * y * y + 2.0 * a * y
+        if df <= 0.0:
+            break
+        step = f / df
+        y -= step
+        if abs(step) <= 1e-15 * y:
+            break
+    x = y * y * y
+    if kappa * x >= me * h_cap * math.sqrt(h_cap):
+        x = qs - c * max(cs * h_cap - mp, 0.0)
+    elif cs * (kappa * x / me) ** (2.0 / 3.0) <= mp:
+        x = qs       # W(x) = 0: no solids to rub on the bed (the caller arrests the layer)
+    return min(max(x, 0.0), qs)
+
+
+@nb.njit(cache=True)
+def predictor_source(q_before, q_after, p, dt):
+    """Friction over dt on a second-order face state, in the Hancock predictor.
+
+    The predictor moves a face from q_before to q_after by the cell's own jump. The
+    friction of the face's layer (explicit, g W sin(phi) dt) may cancel the part of that
+    change that speeds the layer up, and no more: so a friction-held flow (a uniform flow
+    on the friction slope, a pile below its friction angle) is held in the predictor too,
+    while a face that was already moving keeps its momentum for the corrector, whose
+    implicit friction (``source_step``) decides whether it stops. (Applying the full
+    friction to the face instead would weigh a just-pushed face against the column the
+    closure would mobilise and freeze a collapse at its first step.)
+    """
+    m0 = q_before[2]
+    m1 = q_after[2]
+    if m1 == 0.0 or (m1 * m0 >= 0.0 and abs(m1) <= abs(m0)):
+        return q_after
+    h, w, regime = _recover(q_before, p)
+    brake = dt * p[P_G] * p[P_SINPHI] * w
+    if m0 * m1 >= 0.0:
+        push = abs(m1) - abs(m0)           # speeding up in the direction it already moved
+    else:
+        push = abs(m1)                     # set moving the other way: the whole new momentum
+    cut = min(brake, push)
+    return (q_after[0], q_after[1], m1 - cut if m1 > 0.0 else m1 + cut)
+
+
+@nb.njit(cache=True)
+def source_step(q, p, dt):
+    """Coulomb bed friction over dt, then deposition/dilation: (new state, mixture volume removed).
+
+    Friction: dQ3/dt = -g W sin(phi) sign(U), by backward Euler (``_friction``):
+    it can stop the flow, never reverse it, and holds a layer whose driving force
+    is below its friction exactly at rest.
+
+    Deposition: a cell at rest (Q3 = 0 after friction) or whose layer holds no
+    solids (C h = 0) arrests into the resting layer: its excess mixture volume
+    (M - M_r)/C* (the air the deposit expels) is removed from Q2; Q1 (all
+    solids) is untouched. A cell denser than C* (M < 0) is dilated back to C*.
+    """
+    cs = p[P_CSTAR]
+    q1 = q[0]
+    q2 = q[1]
+    q3 = q[2]
+    if q3 != 0.0:
+        x = _friction(q, p, dt)
+        q3 = x if q3 > 0.0 else -x
+        h, w, regime = _recover((q1, q2, q3), p)
+        if w < p[P_WEPS]:
+            q3 = 0.0          # the layer holds less solids than half a resting layer: it arrests
+    removed = 0.0
+    m = cs * q2 - q1
+    if q3 == 0.0:
+        m_rest = (cs - p[P_CREST]) * p[P_HREST]
+        if m > m_rest:
+            dv = (m - m_rest) / cs
+            q2 -= dv
+            removed += dv
+            m = cs * q2 - q1
+    if m < 0.0:
+        dv = -m / cs
+        q2 += dv
+        removed -= dv
+    return (q1, q2, q3), removed

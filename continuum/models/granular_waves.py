@@ -1,0 +1,295 @@
+"""Wave structure of the granular model: the quasi-linear matrix A(Q), its eigenvalues
+(closed-form cubic), signal speeds, |A| applied to a jump and the interface terms
+the Riemann solvers need. State and parameters: :mod:`continuum.models.granular`.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from continuum.models.granular import (
+    P_ALPHA,
+    P_BETA,
+    P_CSTAR,
+    P_G,
+    P_WEPS,
+    _dinv_w,
+    _grad_h,
+    _grad_w,
+    _inv_w,
+    _recover,
+)
+
+
+@nb.njit(cache=True)
+def _jac(q, p):
+    """A = dF/dQ + B(Q) as a 9-tuple (row major), analytic in every regime of the recovery."""
+    al = p[P_ALPHA]
+    g = p[P_G]
+    h, w, regime = _recover(q, p)
+    q3 = q[2]
+    dh0, dh1, dh2 = _grad_h(q, p, h, regime)
+    dw0, dw1, dw2 = _grad_w(q, p, h, w, regime)
+    iw = _inv_w(w, p[P_WEPS])
+    diw = _dinv_w(w, p[P_WEPS])
+    kb = p[P_BETA] / (al * al)
+    a10 = (dh0 * q3 * iw + h * q3 * diw * dw0) / al
+    a11 = (dh1 * q3 * iw + h * q3 * diw * dw1) / al
+    a12 = (dh2 * q3 * iw + h * iw + h * q3 * diw * dw2) / al
+    # row 3: d(beta Q3^2 iw / alpha^2) + g W e2 + (g/2)(h grad W - W grad h)
+    a20 = kb * q3 * q3 * diw * dw0 + 0.5 * g * (h * dw0 - w * dh0)
+    a21 = kb * q3 * q3 * diw * dw1 + g * w + 0.5 * g * (h * dw1 - w * dh1)
+    a22 = kb * (2.0 * q3 * iw + q3 * q3 * diw * dw2) + 0.5 * g * (h * dw2 - w * dh2)
+    return (0.0, 0.0, 1.0, a10, a11, a12, a20, a21, a22)
+
+
+@nb.njit(cache=True)
+def jacobian(q, p, a):
+    """Quasi-linear matrix A = dF/dQ + B(Q), written into the 3x3 array a."""
+    j = _jac((q[0], q[1], q[2]), p)
+    for r in range(3):
+        for c in range(3):
+            a[r, c] = j[3 * r + c]
+
+
+_SIN_120 = math.sqrt(3.0) / 2.0
+
+
+@nb.njit(cache=True)
+def _cubic_roots(j):
+    """Eigenvalues of the 3x3 matrix j (9-tuple) from its characteristic polynomial.
+
+    Returns (real, l0, l1, l2), sorted. real is False when two roots are complex,
+    a +- ib: then (l0, l1, l2) = (a - |b|, real root, a + |b|) sorted, a bound on
+    the wave speeds for the CFL condition and the signal speeds.
+    """
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = j
+    tr = a00 + a11 + a22
+    m2 = a00 * a11 - a01 * a10 + a00 * a22 - a02 * a20 + a11 * a22 - a12 * a21
+    det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
+           + a02 * (a10 * a21 - a11 * a20))
+    # det(lambda I - A) = lambda^3 - tr lambda^2 + m2 lambda - det; lambda = t + tr/3 gives
+    # the depressed cubic t^3 + P t + Q = 0
+    s = tr / 3.0
+    P = m2 - tr * tr / 3.0
+    Q = -2.0 * tr * tr * tr / 27.0 + tr * m2 / 3.0 - det
+    disc = -(4.0 * P * P * P + 27.0 * Q * Q)
+    scale = max(abs(P) ** 1.5, abs(Q), 1e-300)
+    real = True
+    if P < 0.0 and disc >= -1e-10 * scale * scale:
+        r = 2.0 * math.sqrt(-P / 3.0)
+        arg = 3.0 * Q / (P * r)
+        arg = min(1.0, max(-1.0, arg))
+        th = math.acos(arg) / 3.0
+        # cos(th - 2 pi/3) and cos(th - 4 pi/3) from cos th and sin th: one cos, one sin
+        ct = math.cos(th)
+        st = math.sin(th)
+        x0 = r * ct + s
+        x1 = r * (-0.5 * ct + _SIN_120 * st) + s
+        x2 = r * (-0.5 * ct - _SIN_120 * st) + s
+    elif P == 0.0 and Q == 0.0:
+        x0 = s
+        x1 = s
+        x2 = s
+    else:
+        sq = math.sqrt(max(Q * Q / 4.0 + P * P * P / 27.0, 0.0))
+        u = -Q / 2.0 + sq
+        v = -Q / 2.0 - sq
+        u = math.copysign(abs(u) ** (1.0 / 3.0), u)
+        v = math.copysign(abs(v) ** (1.0 / 3.0), v)
+        t = u + v
+        im = abs(u - v) * math.sqrt(3.0) / 2.0
+        x1 = t + s
+        x0 = -t / 2.0 + s - im
+        x2 = -t / 2.0 + s + im
+        real = im <= 1e-7 * (abs(t) + math.sqrt(abs(P)) + 1e-300)
+    if x0 > x1:
+        x0, x1 = x1, x0
+    if x1 > x2:
+        x1, x2 = x2, x1
+    if x0 > x1:
+        x0, x1 = x1, x0
+    return real, x0, x1, x2
+
+
+@nb.njit(cache=True)
+def eigenvalues(q, p):
+    real, l0, l1, l2 = _cubic_roots(_jac(q, p))
+    return (l0, l1, l2)
+
+
+@nb.njit(cache=True)
+def hyperbolic_eigenvalues(q, p):
+    """(real, l0, l1, l2): the eigenvalues and whether all three are real."""
+    return _cubic_roots(_jac(q, p))
+
+
+@nb.njit(cache=True)
+def max_abs_speed(q, p):
+    real, l0, l1, l2 = _cubic_roots(_jac(q, p))
+    return max(abs(l0), abs(l2))
+
+
+@nb.njit(cache=True)
+def signal_speeds(ql, qr, p):
+    """Bounds of the wave speeds: the extreme eigenvalues of ql and qr (Davis). The mean
+    state's eigenvalues are not added: they cost a third of the interface (the cubic roots
+    dominate) and the a posteriori check of the new state's speeds guards the time step."""
+    r, a0, a1, a2 = _cubic_roots(_jac(ql, p))
+    r, b0, b1, b2 = _cubic_roots(_jac(qr, p))
+    return min(a0, b0), max(a2, b2)
+
+
+@nb.njit(cache=True)
+def _eigvec(j, lam):
+    """A right eigenvector of j for lam: the largest cross product of two rows of j - lam I."""
+    r0 = (j[0] - lam, j[1], j[2])
+    r1 = (j[3], j[4] - lam, j[5])
+    r2 = (j[6], j[7], j[8] - lam)
+    best = -1.0
+    v = (0.0, 0.0, 0.0)
+    for k in range(3):
+        if k == 0:
+            x, y = r0, r1
+        elif k == 1:
+            x, y = r1, r2
+        else:
+            x, y = r2, r0
+        c0 = x[1] * y[2] - x[2] * y[1]
+        c1 = x[2] * y[0] - x[0] * y[2]
+        c2 = x[0] * y[1] - x[1] * y[0]
+        n = c0 * c0 + c1 * c1 + c2 * c2
+        if n > best:
+            best = n
+            v = (c0, c1, c2)
+    n = math.sqrt(best) if best > 0.0 else 1.0
+    return (v[0] / n, v[1] / n, v[2] / n)
+
+
+@nb.njit(cache=True)
+def _det3(c0, c1, c2):
+    return (c0[0] * (c1[1] * c2[2] - c1[2] * c2[1]) - c1[0] * (c0[1] * c2[2] - c0[2] * c2[1])
+            + c2[0] * (c0[1] * c1[2] - c0[2] * c1[1]))
+
+
+@nb.njit(cache=True)
+def abs_matrix_times(q, dq, b, p):
+    """|A(q)| dq for the Osher/DOT solver, given the bed-step part b of the interface jump
+    (``bed_jump``: the same for every point of the path).
+
+    The bed-step part b r_bed, r_bed = (C*, 1, 0), gets |lambda_mid| (zero at rest,
+    so a resting deposit is kept exactly, as the stationary field drops out in
+    shallow water); the remainder is multiplied by R |Lambda| R^-1 from the
+    numerical eigensystem of the same Jacobian. Where the eigensystem is complex
+    or degenerate, or so ill-conditioned that R |Lambda| R^-1 would amplify the
+    remainder beyond the spectral radius (compact layers, M -> 0, where the
+    closure depth is hypersensitive to M), |A| is bounded by the spectral radius
+    times the identity (Rusanov-like).
+    """
+    j = _jac(q, p)
+    real, l0, l1, l2 = _cubic_roots(j)
+    rb = (p[P_CSTAR], 1.0, 0.0)
+    e0 = dq[0] - b * rb[0]
+    e1 = dq[1] - b * rb[1]
+    e2 = dq[2] - b * rb[2]
+    lmid = abs(l1)
+    rho = max(abs(l0), abs(l2))
+    scale = 0.0
+    for k in range(9):
+        scale = max(scale, abs(j[k]))
+    if real and min(l1 - l0, l2 - l1) > 1e-9 * scale:
+        v0 = _eigvec(j, l0)
+        v1 = _eigvec(j, l1)
+        v2 = _eigvec(j, l2)
+        det = _det3(v0, v1, v2)
+        if abs(det) > 1e-8:
+            e = (e0, e1, e2)
+            c0 = _det3(e, v1, v2) / det
+            c1 = _det3(v0, e, v2) / det
+            c2 = _det3(v0, v1, e) / det
+            a0 = abs(l0) * c0
+            a1 = abs(l1) * c1
+            a2 = abs(l2) * c2
+            t0 = a0 * v0[0] + a1 * v1[0] + a2 * v2[0]
+            t1 = a0 * v0[1] + a1 * v1[1] + a2 * v2[1]
+            t2 = a0 * v0[2] + a1 * v1[2] + a2 * v2[2]
+            if max(abs(t0), abs(t1), abs(t2)) <= rho * max(abs(e0), abs(e1), abs(e2)):
+                return (t0 + lmid * b * rb[0], t1 + lmid * b * rb[1], t2 + lmid * b * rb[2])
+    return (rho * e0 + lmid * b * rb[0], rho * e1 + lmid * b * rb[1], rho * e2 + lmid * b * rb[2])
+
+
+@nb.njit(cache=True)
+def _minmod(a, b):
+    if a * b <= 0.0:
+        return 0.0
+    return a if abs(a) < abs(b) else b
+
+
+@nb.njit(cache=True)
+def bed_jump(ql, qr, p):
+    """Strength of the bed step across an interface, along r = (C*, 1, 0): the jump of
+    eta that is not a step of the flowing layer, d eta - minmod(d eta, d h).
+
+    It is the whole jump where h is continuous (a resting deposit, the bed under a
+    uniform flow: resolved exactly, no diffusion) and zero where the surface is
+    continuous but h jumps (a column flowing down to the rigid base next to a
+    resting layer). Unlike grad z_b . dq it stays bounded as M -> 0, where the
+    closure depth (K / M)^(2/3) is hypersensitive to M.
+    """
+    hl, wl, rl = _recover(ql, p)
+    hr, wr, rr = _recover(qr, p)
+    d_eta = qr[1] - ql[1]
+    return d_eta - _minmod(d_eta, hr - hl)
+
+
+@nb.njit(cache=True)
+def intermediate_field(ql, qr, p):
+    """The middle field for HLLEM across (ql, qr): (present, lambda, r, strength).
+
+    At rest (both states without momentum) it is the bed step: r = (C*, 1, 0), lambda = 0,
+    the strength from ``bed_jump``, so a resting deposit of any shape gets no diffusion. In
+    moving flow it is the middle eigenpair of A at the mean state (r, and the left
+    eigenvector l with l . r = 1, strength l . dq); (C*, 1, 0) is not an eigenvector there,
+    and anti-diffusion along it let round-off grow in a uniform flow (to 14 % in 3 s). Where
+    the eigenvalues are complex, or the eigenpair is ill-conditioned (|l| |r| > 1e4), the
+    field is dropped (HLL). A uniform flow is kept either way: identical jumps at every
+    interface give identical dissipation, which cancels in each cell.
+    """
+    if ql[2] == 0.0 and qr[2] == 0.0:
+        return True, 0.0, (p[P_CSTAR], 1.0, 0.0), bed_jump(ql, qr, p)
+    qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
+    j = _jac(qm, p)
+    real, l0, l1, l2 = _cubic_roots(j)
+    if not real:
+        return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    r = _eigvec(j, l1)
+    jt = (j[0], j[3], j[6], j[1], j[4], j[7], j[2], j[5], j[8])
+    lv = _eigvec(jt, l1)
+    lr = lv[0] * r[0] + lv[1] * r[1] + lv[2] * r[2]
+    if abs(lr) < 1e-4:
+        return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    dq0 = qr[0] - ql[0]
+    dq1 = qr[1] - ql[1]
+    dq2 = qr[2] - ql[2]
+    return True, l1, r, (lv[0] * dq0 + lv[1] * dq1 + lv[2] * dq2) / lr
+
+
+@nb.njit(cache=True)
+def dissipation_jump(ql, qr, p):
+    """The jump Rusanov's viscosity acts on: the whole jump, except at rest (both states
+    without momentum), where its bed-step part (``bed_jump`` along (C*, 1, 0)) is left out.
+
+    So a resting deposit of any shape gets no diffusion, and neither does the edge between a
+    resting column and its resting neighbour. A uniform flow is kept although its jumps are
+    diffused: the jumps, and so their dissipation, are the same at every interface and cancel
+    in each cell. Leaving the bed-step part out in moving flow too let round-off grow in a
+    uniform flow (to 27 % in 3 s): (C*, 1, 0) is not a characteristic direction there.
+    """
+    d0 = qr[0] - ql[0]
+    d1 = qr[1] - ql[1]
+    d2 = qr[2] - ql[2]
+    if ql[2] == 0.0 and qr[2] == 0.0:
+        b = bed_jump(ql, qr, p)
+        return (d0 - p[P_CSTAR] * b, d1 - b, d2)
+    return (d0, d1, d2)

@@ -1,0 +1,188 @@
+"""Compile-time table of the models' kernels.
+
+numba cannot cache a kernel that receives another jitted function as an
+argument (the function's type carries its address), so the generic scheme
+dispatches on a small integer model id instead. Registering a model means one
+branch per function here and an entry in ``continuum.models.registry``; the Riemann
+solvers and the time stepping never change.
+
+Kernel interface (all on 3-tuples of float64 ``q``, parameter vector ``p``):
+flux(q, p) -> F; ncp(q, dq, p) -> B(q) dq; eigenvalues(q, p) -> 3-tuple;
+max_abs_speed(q, p); signal_speeds(ql, qr, p) -> (s_left, s_right);
+abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength,
+bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
+strength) for at most one linearly degenerate field across an interface (HLLEM);
+dissipation_jump(ql, qr, p); to_reconstruction(q, p) / from_reconstruction(w, p);
+admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
+predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
+jacobian(q, p, a) fills a 3x3 array (off the hot path).
+"""
+from __future__ import annotations
+
+import numba as nb
+
+from continuum.models import granular as gr
+
+from continuum.models import granular_waves as gw
+
+from continuum.models import granular_friction as gf
+from continuum.models import shallow_water as sw
+
+SHALLOW_WATER = 0
+GRANULAR = 1
+N_VARS = 3  # every registered model has three conserved components
+_ZERO = (0.0, 0.0, 0.0)
+
+
+@nb.njit(cache=True)
+def flux(model, q, p):
+    if model == SHALLOW_WATER:
+        return sw.flux(q, p)
+    if model == GRANULAR:
+        return gr.flux(q, p)
+    return _ZERO
+
+
+@nb.njit(cache=True)
+def ncp(model, q, dq, p):
+    if model == SHALLOW_WATER:
+        return sw.ncp(q, dq, p)
+    if model == GRANULAR:
+        return gr.ncp(q, dq, p)
+    return _ZERO
+
+
+@nb.njit(cache=True)
+def jacobian(model, q, p, a):
+    if model == SHALLOW_WATER:
+        sw.jacobian(q, p, a)
+    if model == GRANULAR:
+        gw.jacobian(q, p, a)
+
+
+@nb.njit(cache=True)
+def eigenvalues(model, q, p):
+    if model == SHALLOW_WATER:
+        return sw.eigenvalues(q, p)
+    if model == GRANULAR:
+        return gw.eigenvalues(q, p)
+    return _ZERO
+
+
+@nb.njit(cache=True)
+def max_abs_speed(model, q, p):
+    if model == SHALLOW_WATER:
+        return sw.max_abs_speed(q, p)
+    if model == GRANULAR:
+        return gw.max_abs_speed(q, p)
+    return 0.0
+
+
+@nb.njit(cache=True)
+def signal_speeds(model, ql, qr, p):
+    if model == SHALLOW_WATER:
+        return sw.signal_speeds(ql, qr, p)
+    if model == GRANULAR:
+        return gw.signal_speeds(ql, qr, p)
+    return 0.0, 0.0
+
+
+@nb.njit(cache=True)
+def abs_matrix_times(model, q, dq, b, p):
+    """|A(q)| dq; b is the interface's bed-step strength (``bed_jump``), used by the granular model."""
+    if model == SHALLOW_WATER:
+        return sw.abs_matrix_times(q, dq, p)
+    if model == GRANULAR:
+        return gw.abs_matrix_times(q, dq, b, p)
+    return _ZERO
+
+
+@nb.njit(cache=True)
+def intermediate_field(model, ql, qr, p):
+    """(present, lambda, r, strength) of the intermediate wave across (ql, qr)."""
+    if model == SHALLOW_WATER:
+        return sw.intermediate_field(ql, qr, p)
+    if model == GRANULAR:
+        return gw.intermediate_field(ql, qr, p)
+    return False, 0.0, _ZERO, 0.0
+
+
+@nb.njit(cache=True)
+def momentum_reverses(model, ql, qr, p):
+    """Whether the straight path from ql to qr crosses a singular rest state (granular: the
+    momentum changes sign, as against a wall); the Osher solver then falls back to Rusanov."""
+    if model == GRANULAR:
+        return ql[2] * qr[2] < 0.0
+    return False
+
+
+@nb.njit(cache=True)
+def bed_jump(model, ql, qr, p):
+    """Bed-step strength across (ql, qr) for the Osher solver (granular model; 0 otherwise)."""
+    if model == GRANULAR:
+        return gw.bed_jump(ql, qr, p)
+    return 0.0
+
+
+@nb.njit(cache=True)
+def dissipation_jump(model, ql, qr, p):
+    if model == SHALLOW_WATER:
+        return sw.dissipation_jump(ql, qr, p)
+    if model == GRANULAR:
+        return gw.dissipation_jump(ql, qr, p)
+    return _ZERO
+
+
+@nb.njit(cache=True)
+def to_reconstruction(model, q, p):
+    if model == SHALLOW_WATER:
+        return sw.to_reconstruction(q, p)
+    if model == GRANULAR:
+        return gr.to_reconstruction(q, p)
+    return q
+
+
+@nb.njit(cache=True)
+def from_reconstruction(model, w, p):
+    if model == SHALLOW_WATER:
+        return sw.from_reconstruction(w, p)
+    if model == GRANULAR:
+        return gr.from_reconstruction(w, p)
+    return w
+
+
+@nb.njit(cache=True)
+def admissible(model, q, p):
+    if model == SHALLOW_WATER:
+        return sw.admissible(q, p)
+    if model == GRANULAR:
+        return gr.admissible(q, p)
+    return True
+
+
+@nb.njit(cache=True)
+def predictor_source(model, q_before, q_after, p, dt):
+    """A second-order face state after the predictor's jump, with the stiff source over dt
+    (granular friction; none otherwise)."""
+    if model == GRANULAR:
+        return gf.predictor_source(q_before, q_after, p, dt)
+    return q_after
+
+
+@nb.njit(cache=True)
+def face_admissible(model, qf, q0, p):
+    """Whether a reconstructed or predicted face state qf of cell q0 may be used (else the cell
+    falls back to first order)."""
+    if model == GRANULAR:
+        return gr.face_admissible(qf, q0, p)
+    return admissible(model, qf, p)
+
+
+@nb.njit(cache=True)
+def source_step(model, q, p, dt):
+    """Pointwise source update over dt: (new state, mixture volume removed by deposition)."""
+    if model == SHALLOW_WATER:
+        return sw.source_step(q, p, dt)
+    if model == GRANULAR:
+        return gf.source_step(q, p, dt)
+    return q, 0.0

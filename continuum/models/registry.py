@@ -1,0 +1,201 @@
+"""Registry of the continuum models the finite volume core can solve.
+
+A model is described here in Python (names of its variables, its parameters,
+primitive <-> conserved maps on whole arrays, which components are conserved
+exactly) and computed in numba kernels dispatched by ``model_table``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Mapping
+
+import numpy as np
+
+from continuum.models import model_table as mt
+from continuum.errors import CaseError
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    name: str
+    model_id: int
+    conserved: tuple[str, ...]          # names of the components of Q
+    primitive: tuple[str, ...]          # names a case declares states with
+    momentum_index: int                 # component negated by a reflective wall
+    budget_components: tuple[int, ...]  # components with a pure flux: conserved to round-off
+    defaults: Mapping[str, float]       # model parameters and their defaults
+    to_conserved: Callable[[Mapping[str, np.ndarray], np.ndarray], np.ndarray]
+    to_primitive: Callable[[np.ndarray, np.ndarray], dict]
+    param_vector: Callable[[Mapping[str, float]], np.ndarray]
+    check_primitive: Callable[[Mapping[str, np.ndarray]], None]
+    uses_closure: bool = False          # parameters include a continuum.closures.Closure's values
+
+    @property
+    def n_vars(self) -> int:
+        return len(self.conserved)
+
+
+# --- shallow water ---------------------------------------------------------
+
+def _sw_params(values: Mapping[str, float]) -> np.ndarray:
+    return np.array([values["g"], values["h_dry"]], dtype=np.float64)
+
+
+def _sw_to_conserved(prim: Mapping[str, np.ndarray], p: np.ndarray) -> np.ndarray:
+    h = np.asarray(prim["h"], dtype=np.float64)
+    q = np.empty(h.shape + (3,))
+    q[..., 0] = h
+    q[..., 1] = h * np.asarray(prim["u"], dtype=np.float64)
+    q[..., 2] = prim["b"]
+    return q
+
+
+def _sw_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:
+    h = q[..., 0].astype(np.float64)
+    h_dry = p[1]
+    hu = q[..., 1].astype(np.float64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        u = np.where(h >= h_dry, hu / np.where(h > 0, h, 1.0), 2 * h * hu / (h * h + h_dry * h_dry))
+    u = np.where(h > 0, u, 0.0)
+    b = q[..., 2].astype(np.float64)
+    return {"h": h, "u": u, "b": b, "eta": h + b}
+
+
+def _check_depth(prim: Mapping[str, np.ndarray]) -> None:
+    """Shared by every model: a declared depth must be non-negative."""
+    h = np.asarray(prim["h"])
+    if np.any(h < 0):
+        raise CaseError(f"initial: depth h = {float(h.min())!r} m is negative; allowed: h >= 0")
+
+
+def _sw_check(prim: Mapping[str, np.ndarray]) -> None:
+    _check_depth(prim)
+
+
+SHALLOW_WATER = ModelSpec(
+    name="shallow_water",
+    model_id=mt.SHALLOW_WATER,
+    conserved=("h", "hu", "b"),
+    primitive=("h", "u", "b"),
+    momentum_index=1,
+    budget_components=(0,),
+    defaults={"g": 9.81, "h_dry": 1e-10},
+    to_conserved=_sw_to_conserved,
+    to_primitive=_sw_to_primitive,
+    param_vector=_sw_params,
+    check_primitive=_sw_check,
+)
+
+# --- granular mobile bed (continuum.models.granular) -------------------------------
+
+# Rest representation and regularisation (docs/granular-model.md); the closure's
+# own values (c_star, e1, alpha_cu, beta_cu, phi, d, rho_s, g) come from the
+# Closure the case names, not from [parameters].
+GRANULAR_DEFAULTS = {
+    "rest_layer": 1.0,        # resting-layer depth h_r in grain diameters
+    "rest_dilation": 1e-6,    # eps_r: the resting layer's concentration is C* (1 - eps_r): compact
+    "max_flow_depth": 10.0,   # m, a safety bound on the flowing depth (not reached in the shipped cases)
+    "rigid_base": -1e30,      # m, elevation of the non-erodible base (horizontal); -1e30: none
+}
+
+
+def _gr_params(values: Mapping[str, float]) -> np.ndarray:
+    from continuum.models import granular as gr
+
+    p = np.zeros(gr.N_PARAMS)
+    g = values["g"]
+    p[gr.P_G] = g
+    p[gr.P_CSTAR] = values["c_star"]
+    p[gr.P_E1] = values["e1"]
+    p[gr.P_ALPHA] = values["alpha_cu"]
+    p[gr.P_BETA] = values["beta_cu"]
+    p[gr.P_SINPHI] = np.sin(np.radians(values["phi"]))
+    p[gr.P_D] = values["d"]
+    h_r = values["rest_layer"] * values["d"]
+    p[gr.P_HREST] = h_r
+    p[gr.P_CREST] = values["c_star"] * (1.0 - values["rest_dilation"])
+    p[gr.P_HMAX] = values["max_flow_depth"]
+    p[gr.P_KAPPA] = values["d"] / (values["e1"] * np.sqrt(g))
+    p[gr.P_RELATION] = 0.0
+    p[gr.P_ZRIGID] = values["rigid_base"]
+    # a layer holding less solids than half the resting layer counts as empty (arrest limit 2)
+    p[gr.P_WEPS] = 0.5 * p[gr.P_CREST] * h_r
+    return p
+
+
+def _gr_check_params(values: Mapping[str, float]) -> None:
+    if not values["rest_layer"] > 0:
+        raise CaseError(f"parameters.rest_layer = {values['rest_layer']!r} must be positive (grain diameters)")
+    if not 0.0 < values["rest_dilation"] < 1.0:
+        raise CaseError(f"parameters.rest_dilation = {values['rest_dilation']!r} is outside the allowed range (0, 1)")
+    if not np.isfinite(values["rigid_base"]):
+        raise CaseError(f"parameters.rigid_base = {values['rigid_base']!r} m must be a finite elevation")
+    h_r = values["rest_layer"] * values["d"]
+    if not values["max_flow_depth"] > h_r:
+        raise CaseError(f"parameters.max_flow_depth = {values['max_flow_depth']!r} m must exceed the resting "
+                        f"layer h_r = {h_r:.3g} m")
+
+
+def _gr_to_conserved(prim: Mapping[str, np.ndarray], p: np.ndarray) -> np.ndarray:
+    """(h, U, z_b, C) -> Q. A cell with U = 0 is at rest: it becomes the resting layer
+    under the same free surface eta = h + z_b (the closure cannot say how deep a resting
+    layer is)."""
+    from continuum.models import granular as gr
+
+    h = np.asarray(prim["h"], dtype=np.float64)
+    u = np.asarray(prim["U"], dtype=np.float64) * np.ones_like(h)
+    zb = np.asarray(prim["z_b"], dtype=np.float64) * np.ones_like(h)
+    c = np.asarray(prim["C"], dtype=np.float64) * np.ones_like(h)
+    cs, h_r, c_r = p[gr.P_CSTAR], p[gr.P_HREST], p[gr.P_CREST]
+    eta = h + zb
+    rest = u == 0.0
+    q = np.empty(h.shape + (3,))
+    w = np.where(rest, c_r * h_r, c * h)
+    zb_eff = np.where(rest, eta - h_r, zb)
+    q[..., 0] = w + cs * zb_eff
+    q[..., 1] = eta
+    q[..., 2] = np.where(rest, 0.0, p[gr.P_ALPHA] * c * h * u)
+    return q
+
+
+def _gr_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:
+    from continuum.models import granular as gr
+
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    out = np.empty((q.shape[0], 5))
+    gr.primitives(q, np.asarray(p, dtype=np.float64), out)
+    return {"h": out[:, 0], "U": out[:, 1], "z_b": out[:, 2], "C": out[:, 3], "eta": out[:, 4]}
+
+
+def _gr_check(prim: Mapping[str, np.ndarray]) -> None:
+    _check_depth(prim)
+    c = np.asarray(prim["C"])
+    if np.any(c < 0):
+        raise CaseError(f"initial: concentration C = {float(c.min())!r} is negative; allowed: 0 <= C <= C*")
+
+
+GRANULAR = ModelSpec(
+    name="granular",
+    model_id=mt.GRANULAR,
+    conserved=("Q1", "Q2", "Q3"),
+    primitive=("h", "U", "z_b", "C"),
+    momentum_index=2,
+    budget_components=(0, 1),   # solids; mixture (minus the volume deposition removes)
+    defaults=GRANULAR_DEFAULTS,
+    to_conserved=_gr_to_conserved,
+    to_primitive=_gr_to_primitive,
+    param_vector=_gr_params,
+    check_primitive=_gr_check,
+    uses_closure=True,
+)
+
+MODELS: dict[str, ModelSpec] = {SHALLOW_WATER.name: SHALLOW_WATER, GRANULAR.name: GRANULAR}
+
+
+def get_model(name: str) -> ModelSpec:
+    try:
+        return MODELS[name]
+    except KeyError:
+        raise CaseError(
+            f"model = {name!r} is not a valid option; choose one of {', '.join(sorted(MODELS))}"
+        ) from None

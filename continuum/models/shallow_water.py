@@ -1,0 +1,177 @@
+"""Single-layer shallow-water equations with bathymetry, as a path-conservative system.
+
+State q = (h, hu, b): depth, discharge and bed elevation; b is carried as a
+variable with zero flux so that the bed slope term g h b_x becomes the
+non-conservative product B(q) q_x and the scheme can be well-balanced.
+Parameters p = (g, h_dry).
+
+The kernels take and return 3-tuples of floats (no arrays in the hot path:
+numba keeps tuples in registers, whereas every array view costs a reference
+count); ``jacobian`` fills a 3x3 array and is only used off the hot path.
+The Python-facing description is in ``continuum.models.registry``.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+N_VARS = 3
+P_GRAVITY = 0
+P_H_DRY = 1
+
+
+@nb.njit(cache=True)
+def _velocity(h, hu, h_dry):
+    # Desingularised velocity: hu/h away from dry cells, smoothly to 0 as h -> 0,
+    # so that nearly dry cells never produce huge speeds from round-off in hu.
+    if h <= 0.0:
+        return 0.0
+    if h >= h_dry:
+        return hu / h
+    return 2.0 * h * hu / (h * h + h_dry * h_dry)
+
+
+@nb.njit(cache=True)
+def flux(q, p):
+    u = _velocity(q[0], q[1], p[P_H_DRY])
+    return (q[1], q[1] * u + 0.5 * p[P_GRAVITY] * q[0] * q[0], 0.0)
+
+
+@nb.njit(cache=True)
+def ncp(q, dq, p):
+    """B(q) dq: the bed-slope force g h db."""
+    return (0.0, p[P_GRAVITY] * q[0] * dq[2], 0.0)
+
+
+@nb.njit(cache=True)
+def jacobian(q, p, a):
+    """Quasi-linear matrix A = dF/dq + B(q), written into the 3x3 array a."""
+    h = q[0]
+    u = _velocity(h, q[1], p[P_H_DRY])
+    c2 = p[P_GRAVITY] * max(h, 0.0)
+    a[:, :] = 0.0
+    a[0, 1] = 1.0
+    a[1, 0] = c2 - u * u
+    a[1, 1] = 2.0 * u
+    a[1, 2] = c2
+
+
+@nb.njit(cache=True)
+def eigenvalues(q, p):
+    u = _velocity(q[0], q[1], p[P_H_DRY])
+    c = math.sqrt(p[P_GRAVITY] * max(q[0], 0.0))
+    return (u - c, 0.0, u + c)
+
+
+@nb.njit(cache=True)
+def max_abs_speed(q, p):
+    u = _velocity(q[0], q[1], p[P_H_DRY])
+    return abs(u) + math.sqrt(p[P_GRAVITY] * max(q[0], 0.0))
+
+
+@nb.njit(cache=True)
+def signal_speeds(ql, qr, p):
+    """Bounds (s_left, s_right) of the wave speeds of the Riemann problem (ql, qr).
+
+    Einfeldt-type bounds, with the dry-front speeds u -/+ 2c when one side is dry.
+    """
+    g = p[P_GRAVITY]
+    h_dry = p[P_H_DRY]
+    hl = max(ql[0], 0.0)
+    hr = max(qr[0], 0.0)
+    ul = _velocity(hl, ql[1], h_dry)
+    ur = _velocity(hr, qr[1], h_dry)
+    cl = math.sqrt(g * hl)
+    cr = math.sqrt(g * hr)
+    if hl <= h_dry and hr <= h_dry:
+        return 0.0, 0.0
+    if hl <= h_dry:
+        return ur - 2.0 * cr, ur + cr
+    if hr <= h_dry:
+        return ul - cl, ul + 2.0 * cl
+    # Roe averages; sqrt(h) is c / sqrt(g), and sqrt(g) cancels in u_roe.
+    u_roe = (cl * ul + cr * ur) / (cl + cr)
+    c_roe = math.sqrt(0.5 * (cl * cl + cr * cr))
+    return min(ul - cl, u_roe - c_roe), max(ur + cr, u_roe + c_roe)
+
+
+@nb.njit(cache=True)
+def abs_matrix_times(q, dq, p):
+    """|A(q)| dq from the eigen-decomposition of A (for the Osher/DOT solver).
+
+    Closed form: dq is split on the right eigenvectors r(u-c) = (1, u-c, 0),
+    r(0) = (c^2, 0, u^2-c^2), r(u+c) = (1, u+c, 0); the stationary field has
+    |lambda| = 0 and drops out.
+    """
+    h = max(q[0], 0.0)
+    u = _velocity(h, q[1], p[P_H_DRY])
+    c2 = p[P_GRAVITY] * h
+    c = math.sqrt(c2)
+    if c < 1e-12:
+        au = abs(u)  # dry: all three speeds collapse onto u
+        return (au * dq[0], au * dq[1], 0.0)
+    den = u * u - c2
+    tiny = 1e-12 * c2  # keep the critical-flow denominator away from zero, with its sign
+    if abs(den) < tiny:
+        den = tiny if den >= 0.0 else -tiny
+    a2 = dq[2] / den
+    s = dq[0] - a2 * c2
+    d = (dq[1] - u * s) / c
+    a1 = 0.5 * (s - d)
+    a3 = 0.5 * (s + d)
+    l1 = abs(u - c) * a1
+    l3 = abs(u + c) * a3
+    return (l1 + l3, l1 * (u - c) + l3 * (u + c), 0.0)
+
+
+@nb.njit(cache=True)
+def intermediate_field(ql, qr, p):
+    """The stationary (bed-step) field for HLLEM across (ql, qr): (present, lambda, r,
+    strength) with the strength l . dq, l . r = 1, at the mean state.
+
+    lambda = 0, r = (c^2, 0, u^2 - c^2), l = (0, 0, 1/(u^2 - c^2)). Near critical
+    flow the field is dropped (HLLEM falls back to HLL there).
+    """
+    q = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
+    h = max(q[0], 0.0)
+    u = _velocity(h, q[1], p[P_H_DRY])
+    c2 = p[P_GRAVITY] * h
+    den = u * u - c2
+    if c2 <= 0.0 or abs(den) < 1e-10 * c2:
+        return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    return True, 0.0, (c2, 0.0, den), (qr[2] - ql[2]) / den
+
+
+@nb.njit(cache=True)
+def dissipation_jump(ql, qr, p):
+    """The jump Rusanov's viscosity acts on: free surface, discharge, no bed.
+
+    Diffusing eta = h + b instead of h keeps the lake at rest exact.
+    """
+    return ((qr[0] + qr[2]) - (ql[0] + ql[2]), qr[1] - ql[1], 0.0)
+
+
+@nb.njit(cache=True)
+def to_reconstruction(q, p):
+    """Reconstruct (eta, hu, b): eta is flat at rest, which keeps well-balancing."""
+    return (q[0] + q[2], q[1], q[2])
+
+
+@nb.njit(cache=True)
+def from_reconstruction(w, p):
+    return (w[0] - w[2], w[1], w[2])
+
+
+@nb.njit(cache=True)
+def admissible(q, p):
+    return q[0] >= 0.0
+
+
+@nb.njit(cache=True)
+def source_step(q, p, dt):
+    """No source (the bed slope is the non-conservative product); nearly dry cells
+    get the desingularised momentum. Returns (new state, mixture volume removed)."""
+    if q[0] < p[P_H_DRY]:
+        return (q[0], q[0] * _velocity(q[0], q[1], p[P_H_DRY]), q[2]), 0.0
+    return q, 0.0

@@ -1,0 +1,67 @@
+"""The granular section of the verification report: the stress matrix's outcomes and the
+self-convergence / error-against-run-time study, as CSV, PNG and markdown."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from continuum.verification.granular import SCALE, cheapest
+from continuum.verification.tables import md_table
+from granflow_io import save_figure, write_csv, write_text
+
+
+def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd.DataFrame | None = None) -> Path:
+    """Write granular_stress.csv, granular_convergence.csv, granular_error_vs_time.png and
+    granular.md (a section to append to report.md)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    parts = ["## Granular mobile-bed model\n"]
+    if stress is not None:
+        write_csv(stress, out / "granular_stress.csv", index=False)
+        counts = stress.groupby(["solver", "order", "outcome"]).size().unstack(fill_value=0).reset_index()
+        parts.append("### Stress matrix (d/h 1e-4..0.1, Fr 0..10, bed slope 0..45 deg, phi 10..40 deg, "
+                     "h = 1e-9 m, U = 0, C = C*)\n")
+        parts.append(md_table(counts))
+        parts.append("\nA failed case stopped with a message naming the time and the cell (or reached "
+                     "`run.max_steps`, 100 times the steps planned: a collapsed time step); a refused one was "
+                     "rejected before the run with a one-line error. `granular_stress.csv` has each case's "
+                     "steps and mean time step.\n")
+        stable = stress[stress.outcome == "stable"]
+        if not stable.empty:
+            parts.append(f"\nLargest solid-mass error over the stable runs: {stable.solid_mass_error.max():.2e}. "
+                         "Full table: `granular_stress.csv`.\n")
+    if conv is not None:
+        write_csv(conv, out / "granular_convergence.csv", index=False)
+        fig, axes = plt.subplots(1, conv.problem.nunique(), figsize=(11, 4.2))
+        axes = np.atleast_1d(axes)
+        for ax, (problem, grp) in zip(axes, conv.groupby("problem")):
+            for (solver, order), g in grp.groupby(["solver", "order"]):
+                g = g.sort_values("cells")
+                ax.loglog(g.wall_time_s, g.L1_eta, "o-" if order == 2 else "s--", label=f"{solver} O{order}")
+            ax.set_title(problem)
+            ax.set_xlabel("wall time [s]")
+            ax.set_ylabel("L1 error of eta [m^2]")
+            ax.grid(True, which="both", alpha=0.3)
+            ax.legend(fontsize=7)
+        save_figure(fig, out / "granular_error_vs_time.png", dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        parts.append("### Self-convergence and error against run time\n")
+        parts.append("L1 error of eta [m^2] against a fine HLLEM second-order run (1600 cells in the quick report, 3200 in the full one) (plot: "
+                     "`granular_error_vs_time.png`; wall times in `granular_convergence.csv`):\n")
+        piv = conv.pivot_table(index=["problem", "solver", "order"], columns="cells", values="L1_eta").reset_index()
+        piv.columns = [str(c) for c in piv.columns]
+        parts.append(md_table(piv))
+        parts.append("\nCheapest scheme per relative L1 target (error / (step height x domain) for the dam "
+                     "break, / (h x length) for the uniform flow), i.e. which scheme to choose for 1 % and "
+                     "0.1 % accuracy:\n")
+        parts.append(md_table(cheapest(conv, SCALE)))
+        parts.append("\nWall times are single measurements on a shared machine: read them as ratios.\n")
+    text = "\n".join(parts) + "\n"
+    return write_text(out / "granular.md", text)

@@ -1,0 +1,171 @@
+"""Write the verification results as a report a user can act on: report.md, CSV tables, PNG plots."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from continuum.verification.granular_report import write_granular_section  # noqa: E402
+from continuum.verification.shallow_water import RIEMANN_PROBLEMS, riemann_case  # noqa: E402
+from continuum.verification.suite import VerificationResults  # noqa: E402
+from continuum.verification.tables import md_table  # noqa: E402
+from granflow_io import save_figure, write_csv, write_text  # noqa: E402
+
+ERROR_TIME_PROBLEM = RIEMANN_PROBLEMS[0].name
+
+
+def _atomic_fig(fig, path: Path) -> None:
+    save_figure(fig, path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def _label(solver: str, order: int) -> str:
+    return f"{solver} O{order}"
+
+
+def cheapest_schemes(riemann: pd.DataFrame, problem: str = ERROR_TIME_PROBLEM, targets=(3e-2, 1e-2, 3e-3)):
+    """For each L1 target, the scheme and resolution reaching it in the least wall time."""
+    df = riemann[riemann.problem == problem]
+    rows = []
+    for target in targets:
+        ok = df[df.L1_h <= target]
+        if ok.empty:
+            rows.append({"L1_target": target, "scheme": "none reached it", "cells": np.nan, "wall_time_s": np.nan})
+            continue
+        best = ok.loc[ok.wall_time_s.idxmin()]
+        rows.append({"L1_target": target, "scheme": _label(best.solver, best.order),
+                     "cells": int(best.cells), "wall_time_s": float(best.wall_time_s)})
+    return pd.DataFrame(rows)
+
+
+def _plot_error_time(riemann: pd.DataFrame, path: Path) -> None:
+    df = riemann[riemann.problem == ERROR_TIME_PROBLEM]
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for (solver, order), grp in df.groupby(["solver", "order"]):
+        grp = grp.sort_values("cells")
+        ax.loglog(grp.wall_time_s, grp.L1_h, "o-" if order == 2 else "s--", label=_label(solver, order))
+    ax.set_xlabel("wall time [s]")
+    ax.set_ylabel("L1 error of h [m^2]")
+    ax.set_title(f"Error against run time: {ERROR_TIME_PROBLEM}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    _atomic_fig(fig, path)
+
+
+def _plot_convergence(conv: pd.DataFrame, path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for (solver, order), grp in conv.groupby(["solver", "order"]):
+        grp = grp.sort_values("cells")
+        ax.loglog(grp.cells, grp.L1_h, "o-" if order == 2 else "s--", label=_label(solver, order))
+    n = np.array(sorted(conv.cells.unique()), dtype=float)
+    ax.loglog(n, conv.L1_h.max() * (n[0] / n), "k:", label="slope 1")
+    ax.loglog(n, conv.L1_h.min() * (n[-1] / n) ** 2, "k-.", label="slope 2")
+    ax.set_xlabel("cells")
+    ax.set_ylabel("L1 error of h")
+    ax.set_title("Smooth simple wave: convergence")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    _atomic_fig(fig, path)
+
+
+def _plot_riemann(path: Path) -> None:
+    from continuum.core.solver import solve
+
+    fig, axes = plt.subplots(len(RIEMANN_PROBLEMS), 1, figsize=(7, 2.2 * len(RIEMANN_PROBLEMS)))
+    for ax, rp in zip(axes, RIEMANN_PROBLEMS):
+        x = np.linspace(rp.x_min, rp.x_max, 2000)
+        h_ex, _ = rp.exact.sample(x, rp.t_end)
+        ax.plot(x, h_ex, "k-", lw=1, label="exact")
+        for solver in ("rusanov", "hllem"):
+            sol = solve(riemann_case(rp, 200, solver, 2))
+            ax.plot(sol.x, sol.final("h"), ".", ms=3, label=f"{solver} O2, 200 cells")
+        ax.set_title(rp.name, fontsize=9)
+        ax.set_ylabel("h [m]")
+    axes[0].legend(fontsize=7)
+    axes[-1].set_xlabel("x [m]")
+    fig.tight_layout()
+    _atomic_fig(fig, path)
+
+
+def write_report(results: VerificationResults, out_dir: str | Path) -> Path:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(results.riemann, out / "riemann_errors.csv", index=False)
+    write_csv(results.leveque, out / "leveque_errors.csv", index=False)
+    write_csv(results.lake, out / "lake_at_rest.csv", index=False)
+    write_csv(results.convergence, out / "convergence.csv", index=False)
+    write_csv(results.bed_step, out / "bed_step_agreement.csv", index=False)
+    cheap = cheapest_schemes(results.riemann)
+    write_csv(cheap, out / "cheapest_scheme.csv", index=False)
+    _plot_error_time(results.riemann, out / "error_vs_time.png")
+    _plot_convergence(results.convergence, out / "convergence.png")
+    _plot_riemann(out / "riemann_problems.png")
+
+    r = results.riemann
+    finest = r[r.cells == r.cells.max()]
+    piv = finest.pivot_table(index="problem", columns=["solver", "order"], values="L1_h")
+    piv.columns = [_label(s, o) for s, o in piv.columns]
+    piv = piv.reset_index()
+    conv = results.convergence
+    orders = conv[conv.cells == conv.cells.max()][["solver", "order", "L1_h", "observed_order"]]
+    et = r[r.problem == ERROR_TIME_PROBLEM][["solver", "order", "cells", "L1_h", "wall_time_s"]]
+    text = f"""# granflow: verification of the finite volume core (shallow water)
+
+All errors are L1 norms over the domain (units m^2 for h, m^3/s for hu) against
+exact solutions, except LeVeque's problem, which is compared with a
+fine-grid reference (second-order Osher on {int(results.leveque.reference_cells.max())} cells,
+averaged onto the coarse grid).
+
+## Exact Riemann problems, {int(r.cells.max())} cells, L1 error of h
+
+{md_table(piv)}
+
+Largest relative mass budget error over all runs: {r.mass_error.max():.2e}.
+Full table at every resolution: `riemann_errors.csv`; profiles: `riemann_problems.png`.
+
+## Convergence on a smooth simple wave (exact by characteristics)
+
+Observed order between the two finest grids ({int(conv.cells.max() // 2)} and {int(conv.cells.max())} cells):
+
+{md_table(orders)}
+
+Plot: `convergence.png`.
+
+## LeVeque (1998): perturbation over a bump, t = 0.2 s
+
+{md_table(results.leveque)}
+
+## Dam break over a bed step: the solvers against each other
+
+No closed form is used here; every scheme is compared with second-order
+Osher on {int(results.bed_step.reference_cells.max())} cells (L1 distance of eta, m^2):
+
+{md_table(results.bed_step)}
+
+## Lake at rest (epsilon = 0): the C-property
+
+L-infinity norm of the velocity after t = 0.2 s:
+
+{md_table(results.lake, "{:.3e}")}
+
+## Error against run time ({ERROR_TIME_PROBLEM})
+
+{md_table(et)}
+
+Cheapest scheme reaching an L1 target (plot: `error_vs_time.png`):
+
+{md_table(cheap)}
+
+Wall times are single measurements on a shared machine: read them as ratios
+between schemes, not as absolute figures.
+"""
+    if results.granular_stress is not None or results.granular_convergence is not None:
+        section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence)
+        text += "\n" + section.read_text()
+    write_text(out / "report.md", text)
+    return out / "report.md"

@@ -1,0 +1,436 @@
+"""Run a Scene in LAMMPS, in-process, to a tested steady state, and sample it into particles.h5.
+
+``run_scene(scene, out_dir, np=1)`` issues the commands of ``dem.simulation.inputs`` through
+the LAMMPS Python module and drives the phases in chunks of one check interval:
+
+settle   until the kinetic energy per grain is below ``run.settle_energy * m g d``
+tilt     gravity turned to the slope over ``run.tilt_time``
+flow     until ``dem.simulation.steady`` says steady or arrested, or ``run.flow_time`` passes
+sample   ``run.sample_time`` of frames every ``sampling.interval`` into particles.h5
+         (only after a steady state; an unsteady run records why and samples nothing)
+
+With ``np > 1`` the same module is relaunched under the mpich wheel's
+``mpiexec`` (``python -m dem.simulation.run``); the grid ``processors * * 1`` keeps the depth
+on one rank. Outputs in ``out_dir``: particles.h5, run.json, log.lammps,
+restart/ (restart files and state.json, used by ``resume=True``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from dem.simulation import contact, contact_stress, inputs, preflight
+from dem.simulation.lammps_session import LammpsError, clean_message, lammps_version, mpich_file, open_lammps
+from dem.simulation.overlaps import max_overlap
+from dem.simulation.scene import GRAVITY, Scene
+from dem.simulation.steady import ACCELERATING, ARRESTED, STEADY, SteadyMonitor
+from granflow_io import temporary_path, write_text
+
+VERDICTS = ("steady", "arrested", "accelerating", "not_steady", "too_soft", "timestep_unsafe")
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """What a run produced (also written as run.json)."""
+
+    scene_id: str
+    out_dir: str
+    verdict: str                 # one of VERDICTS
+    reason: str
+    steps: int
+    simulated_time: float        # s
+    wall_time: float             # s
+    steady_time: float | None    # s of simulated time when the steady test first held
+    timestep: float              # s
+    n_particles: int
+    n_frames: int
+    lammps_version: str
+    ranks: int
+    particles: str | None        # path of particles.h5, None when nothing was sampled
+    phases: dict = field(default_factory=dict)      # name -> {steps, time, wall_time}
+    warnings: list = field(default_factory=list)
+    steady_test: dict = field(default_factory=dict)  # last trends of the steady test
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2, sort_keys=True)
+
+
+def run_scene(scene: Scene, out_dir: Path, np: int = 1, progress: bool = True,
+              resume: bool = False) -> RunRecord:
+    """Run ``scene`` into ``out_dir``; see the module docstring. Raises SceneError for scenes
+    refused before LAMMPS starts and LammpsError when LAMMPS stops with an error."""
+    out_dir = Path(out_dir)
+    preflight.check(scene)
+    if not isinstance(np, int) or np < 1:
+        raise ValueError(f"np = {np!r} is not allowed: expected a positive integer")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if np > 1:
+        return _relaunch(scene, out_dir, np, progress, resume)
+    return _Runner(scene, out_dir, progress, resume).run()
+
+
+def _relaunch(scene: Scene, out_dir: Path, np: int, progress: bool, resume: bool) -> RunRecord:
+    """Run this module under the wheel's mpiexec; every rank runs LAMMPS, rank 0 writes files."""
+    scene_file = out_dir / "scene.json"
+    write_text(scene_file, scene.to_json())
+    mpiexec = Path(sys.executable).parent / "mpiexec"
+    if not mpiexec.exists():
+        mpiexec = mpich_file("bin/mpiexec")
+    cmd = [str(mpiexec), "-n", str(np), sys.executable, "-m", "dem.simulation.run", str(scene_file),
+           "--out", str(out_dir)]
+    cmd += [] if progress else ["--quiet"]
+    cmd += ["--resume"] if resume else []
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[2])]
+                                                      + [p for p in [os.environ.get("PYTHONPATH")] if p]))
+    proc = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    if proc.returncode != 0:
+        lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
+        reason = next((ln for ln in lines if ln.startswith("granflow-worker:")), lines[-1] if lines else "")
+        raise LammpsError(reason.replace("granflow-worker: ", "") or f"mpiexec exited {proc.returncode}")
+    record = json.loads((out_dir / "run.json").read_text())
+    return RunRecord(**record)
+
+
+class _Runner:
+    def __init__(self, scene: Scene, out_dir: Path, progress: bool, resume: bool):
+        self.scene, self.out, self.progress, self.resume = scene, out_dir, progress, resume
+        self.deck = inputs.build_deck(scene)
+        self.dt = self.deck.timestep
+        rc = scene.run
+        self.check_every = max(1, inputs.steps_for(rc.check_interval, self.dt))
+        self.sample_every = max(1, inputs.steps_for(scene.sampling.interval, self.dt))
+        self.restart_every = max(1, inputs.steps_for(rc.restart_interval, self.dt))
+        self.phases: dict[str, dict] = {}
+        self.warnings: list[str] = preflight.warnings(scene)
+        self.phase = "setup"
+        self.lmp = None
+        self.rank = 0
+        self.wall0 = time.perf_counter()
+
+    # -- LAMMPS plumbing ---------------------------------------------------------
+    def cmd(self, text: str) -> None:
+        try:
+            self.lmp.commands_string(text)
+        except Exception as exc:  # the lammps module raises plain Exception
+            raise self._error(exc) from None
+
+    def _error(self, exc: BaseException) -> LammpsError:
+        step = self.step if self.lmp is not None else 0
+        return LammpsError(f"LAMMPS failed in phase {self.phase} at step {step}: {clean_message(exc)}")
+
+    @property
+    def step(self) -> int:
+        return int(self.lmp.extract_global("ntimestep"))
+
+    def advance(self, n: int, first: bool, start: int | None = None, stop: int | None = None) -> None:
+        extra = f" start {start} stop {stop}" if start is not None else ""
+        self.cmd(f"run {n}{extra} pre {'yes' if first else 'no'} post no")
+
+    def _array(self, name: str, kind: int, width: int) -> np.ndarray:
+        n = self.lmp.get_natoms()
+        a = np.ctypeslib.as_array(self.lmp.gather_atoms(name, kind, width))
+        return (a.reshape(n, width) if width > 1 else a).copy()
+
+    def gather(self):
+        """Arrays of all grains, ordered by atom id, on every rank (each gather is collective).
+
+        Ids, types, radii and masses change only between phases (the bed freezes after
+        settling), so they are gathered once per phase; positions and velocities every time.
+        Fewer collectives matter with several ranks: each one is a synchronisation point.
+        """
+        if getattr(self, "_static_phase", None) != self.phase:
+            self._static = {"radius": self._array("radius", 1, 1), "mass": self._array("rmass", 1, 1),
+                            "type": self._array("type", 0, 1), "id": self._array("id", 0, 1)}
+            self._static_phase = self.phase
+        return {"x": self._array("x", 1, 3), "v": self._array("v", 1, 3), **self._static}
+
+    # -- the run -------------------------------------------------------------------
+    def run(self) -> RunRecord:
+        self.lmp = open_lammps(self.out / "log.lammps")
+        self.rank = int(self.lmp.extract_setting("world_rank"))
+        try:
+            return self._run()
+        finally:
+            self.lmp.close()
+
+    def _run(self) -> RunRecord:
+        s, rc = self.scene, self.scene.run
+        restart_dir = self.out / "restart"
+        state = self._load_state(restart_dir) if self.resume else None
+        if self.rank == 0:
+            # Products of an earlier run in this folder must not sit beside this run's.
+            for stale in ("run.json", "particles.h5"):
+                (self.out / stale).unlink(missing_ok=True)
+        if state is None:
+            self.cmd(self.deck.setup())
+            todo = list(inputs.PHASES)
+        else:
+            deck = inputs.build_deck(s, tilt=state["tilt"], include_geometry=False)
+            self.cmd(deck.init + f"read_restart {state['file']}\n" + deck.physics)
+            todo = list(inputs.PHASES)[inputs.PHASES.index(state["next"]):]
+            self.phases = state.get("phases", {})
+            self.warnings.append(f"resumed from {state['file']} at step {self.step}")
+        self.version = lammps_version(self.lmp)
+        self._last_progress = (time.perf_counter(), self.step)
+        self.arrest_velocity = rc.arrest_speed * math.sqrt(GRAVITY * s.d)
+        verdict, reason, steady_time, trends, frames = "not_steady", "", None, {}, 0
+        for name in todo:
+            self.phase = name
+            ph = self.deck.phase(name)
+            t0, w0, step0 = self._now(), time.perf_counter(), self.step
+            if name == "settle":
+                self.cmd(ph.before)
+                self._settle(ph.steps)
+                self.cmd(ph.after)
+            elif name == "tilt":
+                self.cmd(ph.before)
+                self._tilt(ph.steps)
+                self.cmd(ph.after)
+            elif name == "flow":
+                self.cmd(ph.before)
+                verdict, reason, steady_time, trends = self._flow(ph.steps)
+                self.cmd(ph.after)
+            elif name == "sample":
+                self.cmd(ph.before)
+                frames = self._sample(ph.steps)
+                self.cmd(ph.after)
+            self.phases[name] = {"steps": self.step - step0, "time": self._now() - t0,
+                                 "wall_time": time.perf_counter() - w0}
+            if name in ("settle", "tilt"):
+                next_phase = inputs.PHASES[inputs.PHASES.index(name) + 1]
+                tilt = 0.0 if name == "settle" else math.radians(s.channel.slope)
+                self._write_restart(restart_dir, next_phase, tilt)
+            # Sample only a steady flow, unless asked to sample regardless (never a broken run).
+            if name == "flow" and verdict != "steady" and not (
+                    rc.sample_unsteady and verdict in ("not_steady", "accelerating", "arrested")):
+                break
+        particles = str(self.out / "particles.h5") if frames else None
+        record = RunRecord(
+            scene_id=s.id, out_dir=str(self.out), verdict=verdict, reason=reason, steps=self.step,
+            simulated_time=self._now(), wall_time=time.perf_counter() - self.wall0,
+            steady_time=steady_time, timestep=self.dt, n_particles=int(self.lmp.get_natoms()),
+            n_frames=frames, lammps_version=self.version, ranks=int(self.lmp.extract_setting("world_size")),
+            particles=particles, phases=self.phases, warnings=self.warnings, steady_test=trends)
+        if self.rank == 0:
+            write_text(self.out / "run.json", record.to_json())
+            self._say(f"[done] verdict {verdict}: {reason}")
+        return record
+
+    def _now(self) -> float:
+        return float(self.lmp.extract_global("atime")) + (self.step - int(self.lmp.extract_global("atimestep"))) * self.dt
+
+    # -- phases ------------------------------------------------------------------------
+    def _settle(self, max_steps: int) -> None:
+        s = self.scene
+        limit = s.run.settle_energy * s.particles.mass * GRAVITY * s.d
+        done, first = 0, True
+        while done < max_steps:
+            n = min(self.check_every, max_steps - done)
+            self.advance(n, first)
+            first, done = False, done + n
+            ke, v, _ = self._check(done, max_steps)
+            if ke / max(self._n_free, 1) < limit:
+                return
+        self.warnings.append(f"settling did not reach KE per grain < {limit:.3g} J within "
+                             f"{s.run.settle_time:g} s (restitution {s.particles.restitution:g});"
+                             " tilting anyway")
+
+    def _tilt(self, steps: int) -> None:
+        start = self.step
+        done, first = 0, True
+        while done < steps:
+            n = min(self.check_every, steps - done)
+            self.advance(n, first, start, start + steps)
+            first, done = False, done + n
+            self._check(done, steps)
+
+    def _flow(self, max_steps: int):
+        s, rc = self.scene, self.scene.run
+        monitor = SteadyMonitor(rc.steady_window, rc.steady_tolerance, self.arrest_velocity)
+        done, first, trends = 0, True, {}
+        last_restart = self.step
+        while done < max_steps:
+            n = min(self.check_every, max_steps - done)
+            self.advance(n, first)
+            first, done = False, done + n
+            ke, v, problem = self._check(done, max_steps)
+            if problem:
+                return problem[0], problem[1], None, trends
+            monitor.add(self._now(), v, ke)
+            state = monitor.state()
+            tr = monitor.trends()
+            if tr:
+                trends = {k: {"mean": t.mean, "relative_drift": t.relative_drift,
+                              "drift_upper": t.drift_upper, "n_effective": t.n_effective}
+                          for k, t in tr.items()}
+            if state == STEADY:
+                return "steady", (f"no credible drift of mean velocity or kinetic energy over "
+                                  f"{rc.steady_window:g} s (bound < {rc.steady_tolerance:g})"), self._now(), trends
+            if state == ARRESTED:
+                return "arrested", (f"mean flow speed stayed below {self.arrest_velocity:.3g} m/s over "
+                                    f"{rc.steady_window:g} s: the slope is too gentle to flow"), None, trends
+            if self.step - last_restart >= self.restart_every:
+                self._write_restart(self.out / "restart", "flow", math.radians(s.channel.slope))
+                last_restart = self.step
+        if monitor.state() == ACCELERATING:
+            return "accelerating", (f"the mean velocity still grows after {rc.flow_time:g} s of flow: "
+                                    "the slope is too steep for a steady state, or flow_time is too "
+                                    "short to reach it"), None, trends
+        return "not_steady", f"the steady test did not hold within flow_time = {rc.flow_time:g} s", None, trends
+
+    def _sample(self, steps: int) -> int:
+        from dem.particles.writer import ParticleWriter  # h5py only where files are written
+        s = self.scene
+        with_stress = s.sampling.stress
+        if with_stress:
+            self.cmd(f"fix storestress all ave/atom 1 1 {self.sample_every} c_pairstress[*]\n")
+        # Frames on multiples of sample_every (fix ave/atom produces its values there).
+        end = -(-(self.step + steps) // self.sample_every) * self.sample_every
+        steps = end - self.step
+        g = self.gather()
+        writer = None
+        if self.rank == 0:
+            writer = ParticleWriter(self.out / "particles.h5", ids=g["id"], radius=g["radius"],
+                                    types=g["type"], scene_json=s.to_json(),
+                                    lammps_version=self.version, with_stress=with_stress)
+        frames, first = 0, True
+        try:
+            while self.step < end:
+                target = min(end, (self.step // self.sample_every + 1) * self.sample_every)
+                self.advance(target - self.step, first)
+                first = False
+                g = self.gather()
+                stress = self._stress(g) if with_stress else None
+                if writer is not None:
+                    writer.append(self._now(), self.step, g["x"], g["v"], stress)
+                frames += 1
+                self._progress(self.step - (end - steps), steps, g)
+        except BaseException:
+            if writer is not None:
+                writer.abort()
+            raise
+        if writer is not None:
+            writer.close()
+        if with_stress:
+            self.cmd("unfix storestress\n")
+        return frames
+
+    def _stress(self, g) -> np.ndarray:
+        """Contact stress x volume per grain (see dem.simulation.contact_stress)."""
+        n = len(g["id"])
+        pair = np.ctypeslib.as_array(self.lmp.gather("f_storestress", 1, 6)).reshape(n, 6)
+        walls = [np.ctypeslib.as_array(self.lmp.gather(f"f_{fix_id}", 1, 8)).reshape(n, 8)
+                 for fix_id in inputs.wall_fix_ids(self.scene)]
+        return contact_stress.total(pair, walls, g["x"], self.scene.width_m, self.scene.length_m)
+
+    # -- checks, progress, restarts ----------------------------------------------------
+    @property
+    def _n_free(self) -> int:
+        return self._free_count
+
+    def _check(self, done: int, total: int):
+        """Kinetic energy (J) and mean downstream velocity (m/s) of the free grains; overlap and
+        speed checks. Returns (ke, v, problem) with problem = (verdict, reason) or None."""
+        g = self.gather()
+        free = g["type"] == 1
+        self._free_count = int(free.sum())
+        v = g["v"][free]
+        m = g["mass"][free]
+        ke = 0.5 * float(np.sum(m * np.einsum("ij,ij->i", v, v)))
+        vflow = float(np.sum(m * v[:, 1]) / max(np.sum(m), 1e-300))
+        self._progress(done, total, g, ke=ke, vflow=vflow)
+        s = self.scene
+        problem = None
+        ov = max_overlap(g["x"], g["radius"], free, s) / s.d
+        if ov > s.run.max_overlap:
+            problem = ("too_soft", f"overlap reached {ov:.3f} d (limit {s.run.max_overlap:g} d): "
+                       "raise youngs_modulus or lower the fill height")
+        else:
+            # The timestep was chosen for impacts at impact_speed; a flow whose grains
+            # collide much faster needs a smaller one.
+            rel = 2.0 * float(np.max(np.linalg.norm(v - v.mean(axis=0), axis=1))) if len(v) else 0.0
+            safe = 0.1 * contact.hertz_contact_time(s.particles, rel)
+            if rel > s.impact_speed and self.dt > safe:
+                problem = ("timestep_unsafe", f"grains collide at {rel:.3g} m/s, faster than the "
+                           f"{s.impact_speed:.3g} m/s the timestep {self.dt:.3g} s was chosen for; "
+                           "set run.impact_speed or lower the slope")
+        return ke, vflow, problem
+
+    def _progress(self, done: int, total: int, g, ke: float | None = None, vflow: float | None = None):
+        if not self.progress or self.rank != 0:
+            return
+        now = time.perf_counter()
+        last = getattr(self, "_last_progress", None)
+        rate = 0.0
+        if last is not None and now > last[0] and self.step > last[1]:
+            rate = (self.step - last[1]) / (now - last[0])
+        self._last_progress = (now, self.step)
+        eta = f"{(total - done) / rate:6.0f} s" if rate > 0 else "     ? s"
+        extra = ""
+        if ke is not None:
+            extra = f"  KE {ke:.3e} J  v_flow {vflow:+.4f} m/s"
+        bound = " (at most)" if self.phase in ("settle", "flow") else ""
+        self._say(f"[{self.phase:6s}] t {self._now():8.4f} s  step {self.step:9d}  {rate:8.0f} steps/s"
+                  f"{extra}  ETA {eta}{bound}")
+
+    def _say(self, text: str) -> None:
+        if self.progress and self.rank == 0:
+            print(text, flush=True)
+
+    def _write_restart(self, restart_dir: Path, next_phase: str, tilt: float) -> None:
+        """Restart file plus state.json, both written to temporary names and renamed."""
+        if self.rank == 0:
+            restart_dir.mkdir(parents=True, exist_ok=True)
+        name = restart_dir / f"{next_phase}.restart"
+        tmp = temporary_path(name)
+        # Every MPI rank takes part in LAMMPS's write_restart, but only rank 0 may rename,
+        # so this cannot be one granflow_io.atomic_path block run on all ranks.
+        self.cmd(f"write_restart {tmp}\n")
+        if self.rank == 0:
+            os.replace(tmp, name)
+            state = {"file": str(name), "next": next_phase, "tilt": tilt, "step": self.step,
+                     "scene_id": self.scene.id, "phases": self.phases}
+            write_text(restart_dir / "state.json", json.dumps(state, indent=2))
+
+    def _load_state(self, restart_dir: Path):
+        path = restart_dir / "state.json"
+        if not path.exists():
+            return None
+        state = json.loads(path.read_text())
+        if state.get("scene_id") != self.scene.id:
+            raise ValueError(f"{path} belongs to scene {state.get('scene_id')}, not {self.scene.id}:"
+                             " use another --out folder")
+        return state
+
+
+def _worker_main(argv: list[str] | None = None) -> int:
+    """Entry of ``python -m dem.simulation.run`` (one MPI rank)."""
+    ap = argparse.ArgumentParser(prog="python -m dem.simulation.run")
+    ap.add_argument("scene")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--resume", action="store_true")
+    args = ap.parse_args(argv)
+    text = Path(args.scene).read_text()
+    scene = Scene.from_json(text) if args.scene.endswith(".json") else Scene.from_toml(args.scene)
+    try:
+        preflight.check(scene)
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        _Runner(scene, Path(args.out), not args.quiet, args.resume).run()
+    except (ValueError, OSError, RuntimeError) as exc:
+        print(f"granflow-worker: {str(exc).strip().splitlines()[0]}", file=sys.stderr, flush=True)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_worker_main())

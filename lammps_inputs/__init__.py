@@ -1,0 +1,1 @@
+"""LAMMPS input fragments (one per concern), read by dem.simulation.inputs."""

@@ -1,0 +1,129 @@
+"""Real LAMMPS runs of tiny chutes (seconds each): flow, verdicts, particles.h5, run.json,
+stress balance, restart, error handling, two MPI ranks."""
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dem.simulation import inputs
+from dem.simulation import run as dem_run
+from dem.simulation.lammps_session import LammpsError
+from dem.particles.frames import ParticleFrames
+from dem.simulation.run import VERDICTS, run_scene
+from dem.simulation.scene import Scene
+
+ROOT = Path(__file__).resolve().parents[3]
+TINY = Scene.from_toml(ROOT / "scenes" / "tiny-chute.toml")
+
+
+def tiny(**changes) -> Scene:
+    data = TINY.to_dict()
+    for key, value in changes.items():
+        section, name = key.split("__")
+        data[section][name] = value
+    return Scene.from_dict(data)
+
+
+def test_tiny_chute_flows_and_writes_valid_particles(tmp_path):
+    scene = tiny(run__flow_time=0.06, run__sample_unsteady=True)
+    record = run_scene(scene, tmp_path, progress=False)
+    assert record.verdict in VERDICTS and record.reason
+    on_disk = json.loads((tmp_path / "run.json").read_text())
+    assert on_disk["verdict"] == record.verdict and on_disk["scene_id"] == scene.id
+    assert on_disk["lammps_version"].startswith("LAMMPS 2025")
+    assert on_disk["steps"] == record.steps > 0 and on_disk["simulated_time"] > 0.15
+    frames = ParticleFrames.open(tmp_path / "particles.h5")
+    assert frames.n_frames == record.n_frames >= 4
+    assert frames.n_particles == record.n_particles
+    assert frames.scene["channel"]["slope"] == 30.0
+    assert set(np.unique(frames.types)) == {1, 2}
+    assert np.all(np.diff(frames.times) > 0)
+    last = list(frames.iter_frames())[-1]
+    free = frames.types == 1
+    assert last.position.shape == (frames.n_particles, 3)
+    # Flowing downstream (+y), inside the channel, above the base.
+    assert last.velocity[free, 1].mean() > 0.005
+    assert np.all((last.position[:, 0] > 0) & (last.position[:, 0] < scene.width_m))
+    assert np.all(last.position[free, 2] > 0)
+    assert not list(tmp_path.glob("*.tmp"))
+    # A resumed run continues from the restart written after the tilt.
+    again = run_scene(scene, tmp_path, progress=False, resume=True)
+    assert any("resumed" in w for w in again.warnings) and again.n_frames == record.n_frames
+
+
+def test_gentle_slope_arrests_and_stress_balances_weight(tmp_path):
+    # At rest on a flat base with a periodic width, the contact virial must carry the weight:
+    # sum over grains of S_zz = -sum m g z (the base contacts sit at z = 0).
+    scene = tiny(channel__slope=0.0, channel__base="flat", walls__side_walls=False,
+                 run__flow_time=0.04, run__steady_window=0.025, run__sample_time=0.005,
+                 run__sample_unsteady=True, sampling__stress=True)
+    record = run_scene(scene, tmp_path, progress=False)
+    assert record.verdict == "arrested"
+    frames = ParticleFrames.open(tmp_path / "particles.h5")
+    assert frames.has_stress
+    frame = list(frames.iter_frames())[-1]
+    mass = scene.particles.density * 4.0 / 3.0 * math.pi * frames.radius ** 3
+    weight_moment = float(np.sum(mass * 9.81 * frame.position[:, 2]))
+    assert float(np.sum(frame.stress[:, 2])) == pytest.approx(-weight_moment, rel=0.03)
+
+
+def test_steep_slope_is_not_steady(tmp_path):
+    record = run_scene(tiny(channel__slope=50.0, run__flow_time=0.06), tmp_path, progress=False)
+    assert record.verdict in ("accelerating", "not_steady", "timestep_unsafe")
+    assert record.particles is None and not (tmp_path / "particles.h5").exists()
+
+
+def test_lammps_error_is_raised_with_message_and_step_and_leaves_nothing(tmp_path, monkeypatch):
+    real = inputs.build_deck
+
+    def broken(scene, **kw):
+        deck = real(scene, **kw)
+        # A huge sideways force throws grains through the side wall: LAMMPS loses atoms.
+        phases = tuple(dataclasses.replace(p, before=p.before + "fix kick free addforce 1.0e3 0 0\n")
+                       if p.name == "sample" else p for p in deck.phases)
+        return dataclasses.replace(deck, phases=phases)
+
+    monkeypatch.setattr(dem_run.inputs, "build_deck", broken)
+    with pytest.raises(LammpsError, match=r"phase sample at step \d+: ERROR: .*[Ll]ost atoms"):
+        run_scene(tiny(run__flow_time=0.01, run__sample_unsteady=True), tmp_path, progress=False)
+    assert not (tmp_path / "particles.h5").exists() and not (tmp_path / "run.json").exists()
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_two_ranks_through_mpiexec(tmp_path):
+    scene = tiny(run__flow_time=0.01, run__sample_time=0.01, run__sample_unsteady=True)
+    record = run_scene(scene, tmp_path, np=2, progress=False)
+    assert record.ranks == 2 and record.n_frames >= 2
+    assert ParticleFrames.open(tmp_path / "particles.h5").n_particles == record.n_particles
+
+
+@pytest.mark.parametrize("side_walls", [True, False])
+def test_weir_blocks_grains_and_bed_stays_frozen(tmp_path, side_walls):
+    scene = Scene.from_dict({
+        "particles": {"youngs_modulus": 1e6}, "walls": {"youngs_modulus": 1e6, "side_walls": side_walls},
+        "channel": {"width": 4, "length": 6, "fill_height": 3, "base": "bed", "bed_thickness": 1.5,
+                    "weir_height": 1.5, "slope": 35.0},
+        "run": {"settle_time": 0.04, "tilt_time": 0.005, "flow_time": 0.03, "sample_time": 0.005,
+                "check_interval": 0.0025, "steady_window": 0.0125, "sample_unsteady": True},
+        "sampling": {"interval": 0.0025}})
+    record = run_scene(scene, tmp_path, progress=False)
+    assert record.verdict in ("not_steady", "accelerating", "steady", "arrested"), record.reason
+    frames = ParticleFrames.open(tmp_path / "particles.h5")
+    frame = list(frames.iter_frames())[-1]
+    free, bed = frames.types == 1, frames.types == 2
+    assert bed.sum() > 10 and np.all(frame.velocity[bed] == 0.0)
+    (y0, y1), h = scene.weir_span, scene.channel.weir_height * scene.d
+    x = frame.position[free]
+    inside = (x[:, 1] > y0) & (x[:, 1] < y1) & (x[:, 2] < h)
+    assert not inside.any(), "grain centres inside the weir block"
+
+
+def test_overlap_check_ends_a_too_soft_run(tmp_path):
+    # A limit below the overlaps of ordinary impacts must end the run with a verdict, not data.
+    record = run_scene(tiny(run__max_overlap=0.004, run__flow_time=0.05, run__sample_unsteady=True),
+                       tmp_path, progress=False)
+    assert record.verdict == "too_soft" and "overlap" in record.reason
+    assert record.particles is None and json.loads((tmp_path / "run.json").read_text())["verdict"] == "too_soft"
