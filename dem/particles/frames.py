@@ -1,21 +1,10 @@
-"""Reading particle frames: ``particles.h5`` (ours) or, through an injected source, a LAMMPS dump.
+"""Reading particle frames: ``particles.h5`` (H5MD, or the previous layout) or, through an injected source,
+a LAMMPS dump or any trajectory MDAnalysis reads.
 
-Layout of ``particles.h5`` (float64, SI units; see docs/contracts.md)::
-
-    time      (T)       s
-    step      (T)       LAMMPS step (int64)
-    id        (N)       LAMMPS atom id (int64), the same order in every frame
-    radius    (N)       m
-    type      (N)       1 = free grain, 2 = frozen base grain (int32)
-    position  (T,N,3)   m, axes x (width), y (flow, periodic), z (bed normal)
-    velocity  (T,N,3)   m/s
-    stress    (T,N,6)   optional: per-atom contact stress x volume, Pa m^3,
-                        order xx yy zz xy xz yz, with the sign of LAMMPS
-                        ``compute stress/atom NULL virial`` (negative in
-                        compression; the kinetic part is left out because the
-                        analysis forms it from velocity fluctuations)
-    attributes: scene (JSON), units ("si"), lammps_version, format
-                ("granflow.particles/1"), complete (True once closed)
+``particles.h5`` is an H5MD 1.1 file; its layout (SI units, one H5MD ``unit``
+attribute per quantity) is in :mod:`dem.particles.h5md` and docs/contracts.md.
+Files of the previous layout (``granflow.particles/1``, datasets at the root,
+:mod:`dem.particles.legacy`) are recognised and read the same way.
 
 The writer fills ``PATH.tmp`` and renames it to ``PATH`` on a successful
 close, so an interrupted run never leaves a file that looks finished.
@@ -31,30 +20,17 @@ Example
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
-from typing import Iterator, NamedTuple
+from typing import Iterator
 
 import h5py
-import numpy as np
 
+from dem.particles import h5md, legacy
+from dem.particles.errors import Frame, ParticleDataError
 from granflow_io import temporary_path
 
-FORMAT = "granflow.particles/1"
-
-
-class ParticleDataError(ValueError):
-    """Particle data that cannot be used; the message names the file and the problem."""
-
-
-class Frame(NamedTuple):
-    """One sampled frame, arrays in the reader's particle order (sorted by id)."""
-
-    time: float
-    step: int
-    position: np.ndarray  # (N, 3) float64, m
-    velocity: np.ndarray  # (N, 3) float64, m/s
-    stress: np.ndarray | None  # (N, 6) float64, Pa m^3, or None
+FORMAT = h5md.FORMAT
+__all__ = ["FORMAT", "Frame", "ParticleDataError", "ParticleFrames"]
 
 
 class ParticleFrames:
@@ -67,7 +43,7 @@ class ParticleFrames:
     """
 
     def __init__(self, *, path, ids, radius, types, times, steps, scene, has_stress, lammps_version,
-                 source, box=None, dump_index=None):
+                 source, box=None, dump_index=None, periodic=None, datasets=None):
         self.path = Path(path)
         self.ids = ids
         self.radius = radius
@@ -77,9 +53,11 @@ class ParticleFrames:
         self.scene = scene
         self.has_stress = has_stress
         self.lammps_version = lammps_version
-        self.source = source  # "hdf5" or "lammps-dump"
-        self.box = box  # (3, 2) bounds of the first frame for dumps, else None
-        self._dump = dump_index
+        self.source = source  # "h5md", "hdf5" (the previous layout), "lammps-dump" or "mdanalysis"
+        self.box = box  # (3, 2) lower/upper bounds of the first frame, m, or None if unknown
+        self.periodic = periodic  # (px, py, pz) booleans, or None if unknown
+        self._dump = dump_index  # an object with iter_frames(frames, indices) for non-HDF5 sources
+        self._datasets = datasets or {"position": "position", "velocity": "velocity", "stress": "stress"}
 
     @property
     def n_frames(self) -> int:
@@ -107,43 +85,27 @@ class ParticleFrames:
         except OSError as exc:
             raise ParticleDataError(f"{path}: not a readable HDF5 file (truncated or corrupt?): {exc}") from None
         with f:
-            missing = [k for k in ("time", "step", "id", "radius", "type", "position") if k not in f]
-            if missing:
-                raise ParticleDataError(f"{path}: missing dataset(s) {', '.join(missing)}")
-            if "velocity" not in f:
-                raise ParticleDataError(f"{path}: frames have no velocities (dataset 'velocity' missing)")
-            try:
-                ids = f["id"][...].astype(np.int64)
-                radius = f["radius"][...].astype(np.float64)
-                types = f["type"][...].astype(np.int32)
-                times = f["time"][...].astype(np.float64)
-                steps = f["step"][...].astype(np.int64)
-            except OSError as exc:
-                raise ParticleDataError(f"{path}: cannot read per-particle data (truncated?): {exc}") from None
-            n, t = ids.size, times.size
-            if radius.size != n or types.size != n:
-                raise ParticleDataError(f"{path}: id, radius and type lengths differ ({n}, {radius.size}, {types.size})")
-            if steps.size != t:
-                raise ParticleDataError(f"{path}: time and step lengths differ ({t}, {steps.size})")
-            for name in ("position", "velocity"):
-                if f[name].shape != (t, n, 3):
-                    raise ParticleDataError(f"{path}: {name} has shape {f[name].shape}, expected ({t}, {n}, 3)")
-            has_stress = "stress" in f
-            if has_stress and f["stress"].shape != (t, n, 6):
-                raise ParticleDataError(f"{path}: stress has shape {f['stress'].shape}, expected ({t}, {n}, 6)")
+            if h5md.is_h5md(f):
+                head, source = h5md.read_header(f, path), "h5md"
+            elif legacy.is_legacy(f):
+                head, source = legacy.read_header(f, path), "hdf5"
+            else:
+                raise ParticleDataError(f"{path}: neither an H5MD particle file (no h5md and {h5md.GROUP} groups) "
+                                        "nor the previous granflow layout (no root 'position' and 'id')")
+            n, t = head["ids"].size, head["times"].size
+            if head["radius"].size != n or head["types"].size != n:
+                raise ParticleDataError(f"{path}: id, radius and type lengths differ "
+                                        f"({n}, {head['radius'].size}, {head['types'].size})")
+            if head["steps"].size != t:
+                raise ParticleDataError(f"{path}: time and step lengths differ ({t}, {head['steps'].size})")
+            names = head["datasets"]
+            for name, width in (("position", 3), ("velocity", 3)) + ((("stress", 6),) if head["has_stress"] else ()):
+                if f[names[name]].shape != (t, n, width):
+                    raise ParticleDataError(f"{path}: {name} has shape {f[names[name]].shape}, "
+                                            f"expected ({t}, {n}, {width})")
             if t == 0:
                 raise ParticleDataError(f"{path}: the file holds no frames")
-            units = str(f.attrs.get("units", "si"))
-            if units.lower() != "si":
-                raise ParticleDataError(f"{path}: units attribute is {units!r}; only 'si' is supported")
-            scene_text = f.attrs.get("scene", "{}")
-            try:
-                scene = json.loads(scene_text) if scene_text else {}
-            except ValueError:
-                raise ParticleDataError(f"{path}: the 'scene' attribute is not valid JSON") from None
-            version = str(f.attrs.get("lammps_version", "unknown"))
-        return cls(path=path, ids=ids, radius=radius, types=types, times=times, steps=steps, scene=scene,
-                   has_stress=has_stress, lammps_version=version, source="hdf5")
+        return cls(path=path, source=source, **head)
 
     def iter_frames(self, start: int = 0, stop: int | None = None, stride: int = 1) -> Iterator[Frame]:
         """Yield frames ``start, start+stride, ... < stop`` (Python slice semantics, stride >= 1)."""
@@ -158,8 +120,9 @@ class ParticleFrames:
         except OSError as exc:
             raise ParticleDataError(f"{self.path}: cannot reopen: {exc}") from None
         with f:
-            pos, vel = f["position"], f["velocity"]
-            st = f["stress"] if self.has_stress else None
+            names = self._datasets
+            pos, vel = f[names["position"]], f[names["velocity"]]
+            st = f[names["stress"]] if self.has_stress else None
             # Read whole chunks of consecutive frames: far fewer HDF5 calls.
             block = max(1, pos.chunks[0] if pos.chunks else 16)
             idx = list(indices)

@@ -55,9 +55,17 @@ def test_roundtrip_h5(tmp_path, stress):
     sub = list(fr.iter_frames(start=1, stop=6, stride=2))
     assert [f.step for f in sub] == [100, 300, 500]
     np.testing.assert_array_equal(sub[1].velocity, vel[3])
-    with h5py.File(path) as f:
-        assert f["position"].dtype == np.float64 and f["position"].maxshape == (None, 50, 3)
-        assert f.attrs["units"] == "si" and bool(f.attrs["complete"])
+    with h5py.File(path) as f:  # the H5MD 1.1 layout, read with h5py alone
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        g = f["particles/all"]
+        assert g["position/value"].dtype == np.float64 and g["position/value"].maxshape == (None, 50, 3)
+        assert g["position/value"].attrs["unit"] == "m" and g["velocity/value"].attrs["unit"] == "m s-1"
+        assert g["position/time"].attrs["unit"] == "s"
+        np.testing.assert_array_equal(g["velocity/step"][...], 100 * np.arange(7))  # hard link, same data
+        np.testing.assert_array_equal(g["species"][...], types)
+        assert f["parameters"].attrs["units"] == "si" and bool(f["parameters"].attrs["complete"])
+        if stress:
+            assert g["stress/value"].attrs["unit"] == "Pa m3"
 
 
 def test_writer_removes_tmp_on_exception(tmp_path):
@@ -98,7 +106,7 @@ def test_missing_truncated_and_no_velocity(tmp_path):
     novel = tmp_path / "novel.h5"
     novel.write_bytes(data)
     with h5py.File(novel, "a") as f:
-        del f["velocity"]
+        del f["particles/all/velocity"]
     with pytest.raises(ParticleDataError, match="no velocities"):
         ParticleFrames.open(novel)
 
