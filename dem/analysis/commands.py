@@ -7,15 +7,14 @@ import time
 from pathlib import Path
 
 from dem.analysis import fields as fields_mod
-from dem.analysis import measures, rheology
-from dem.particles.frames import ParticleDataError, ParticleFrames
-from dem.particles.lammps_dump import read_lammps_dump
+from dem.analysis import measures, rheology, sources
 
 
 def register(group) -> None:
     p = group.add_parser(
         "analyze", help="cross-section maps, flow depth, wall ratios, shape factors, f0 and mu(I)",
-        description="Analyse RUN_DIR/particles.h5 (or a particles.h5 / LAMMPS dump file given directly): "
+        description="Analyse RUN_DIR/particles.h5 (or a particles.h5 / LAMMPS dump custom file given directly, "
+                    "or any trajectory MDAnalysis reads, with --units and a radius): "
                     "writes fields.h5, coefficients.json and PNG figures to --out (default RUN_DIR).")
     p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="run folder (or a particle file)")
     p.add_argument("--out", type=Path, help="output folder (default: RUN_DIR)")
@@ -36,29 +35,13 @@ def register(group) -> None:
                    help="relative deviation from the centre profile for the wall-influence lengths (default 0.05)")
     p.add_argument("--c-star", type=float, default=0.64, help="C* of g0 and of the f0 fit (default 0.64)")
     p.add_argument("--fit-c-star", action="store_true", help="fit C* in f0 as well")
-    p.add_argument("--timestep", type=float, help="LAMMPS dump only: timestep (s) when the dump has no TIME item")
     p.add_argument("--stress", choices=("auto", "yes", "no"), default="auto",
                    help="bin per-atom stress (auto: when recorded)")
     p.add_argument("--types", type=int, nargs="+", help="particle types to include (default: all)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    sources.add_arguments(p)
     p.set_defaults(handler=analyze_command)
-
-
-def _open(target: Path, timestep):
-    if target.is_dir():
-        h5 = target / "particles.h5"
-        if h5.exists() or (target / "particles.h5.tmp").exists():
-            return ParticleFrames.open(h5)
-        dumps = sorted(target.glob("*.dump")) + sorted(target.glob("dump.*"))
-        if dumps:
-            return read_lammps_dump(dumps[0], timestep=timestep)
-        raise ParticleDataError(f"{target}: no particles.h5 (or *.dump) in this folder")
-    if target.suffix in (".h5", ".hdf5"):
-        return ParticleFrames.open(target)
-    if not target.exists():
-        raise ParticleDataError(f"{target}: no such run folder or particle file")
-    return read_lammps_dump(target, timestep=timestep)
 
 
 def _wall_cost(run_dir: Path):
@@ -82,12 +65,15 @@ def _wall_cost(run_dir: Path):
 
 def analyze(target: Path, out: Path | None = None, *, bin_spec: fields_mod.BinSpec | None = None,
             measure_spec: measures.MeasureSpec | None = None, rheology_spec: rheology.RheologySpec | None = None,
-            timestep=None, figures=True, progress=False):
-    """The whole analysis as a function (the CLI, tests and notebooks call this)."""
+            source: sources.SourceSpec | None = None, figures=True, progress=False):
+    """The whole analysis as a function (the CLI, tests and notebooks call this).
+
+    ``target`` is a run folder or a particle file; ``source`` says how to open files of
+    other codes (MDAnalysis input: units and radii, see :mod:`dem.analysis.sources`)."""
     target = Path(target)
     out = Path(out) if out else (target if target.is_dir() else target.parent)
     out.mkdir(parents=True, exist_ok=True)
-    frames = _open(target, timestep)
+    frames = sources.open_source(target, source)
     t0 = time.perf_counter()
     fm = fields_mod.coarse_grain(frames, bin_spec or fields_mod.BinSpec(), progress=progress)
     fm.save(out / "fields.h5")
@@ -105,7 +91,8 @@ def analyze(target: Path, out: Path | None = None, *, bin_spec: fields_mod.BinSp
 
 def analyze_command(args) -> int:
     target = args.run_dir
-    probe = _open(target, args.timestep)  # fail early, before any output folder is made
+    source = sources.spec_from_args(args)
+    probe = sources.open_source(target, source)  # fail early, before any output folder is made
     d = fields_mod.Geometry.from_frames(probe).diameter
     scale = lambda v: None if v is None else v * d  # noqa: E731
     spec = fields_mod.BinSpec(
@@ -118,7 +105,7 @@ def analyze_command(args) -> int:
                                  plateau_tolerance=args.plateau_tolerance)
     rspec = rheology.RheologySpec(c_star=args.c_star, fit_c_star=args.fit_c_star)
     fm, co, written, seconds = analyze(target, args.out, bin_spec=spec, measure_spec=mspec, rheology_spec=rspec,
-                                       timestep=args.timestep, figures=not args.no_figures,
+                                       source=source, figures=not args.no_figures,
                                        progress=not args.quiet)
     out = args.out or (target if target.is_dir() else target.parent)
 

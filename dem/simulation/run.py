@@ -301,7 +301,8 @@ class _Runner:
         if self.rank == 0:
             writer = ParticleWriter(self.out / "particles.h5", ids=g["id"], radius=g["radius"],
                                     types=g["type"], scene_json=s.to_json(),
-                                    lammps_version=self.version, with_stress=with_stress)
+                                    lammps_version=self.version, with_stress=with_stress,
+                                    box=self._box(), periodic=self.lmp.extract_box()[5])
         frames, first = 0, True
         try:
             while self.step < end:
@@ -310,8 +311,8 @@ class _Runner:
                 first = False
                 g = self.gather()
                 stress = self._stress(g) if with_stress else None
-                if writer is not None:
-                    writer.append(self._now(), self.step, g["x"], g["v"], stress)
+                if writer is not None:  # the box top is shrink-wrapped (boundary fm): one per frame
+                    writer.append(self._now(), self.step, g["x"], g["v"], stress, box=self._box())
                 frames += 1
                 self._progress(self.step - (end - steps), steps, g)
         except BaseException:
@@ -323,6 +324,11 @@ class _Runner:
         if with_stress:
             self.cmd("unfix storestress\n")
         return frames
+
+    def _box(self) -> np.ndarray:
+        """The simulation box as (3, 2) lower/upper bounds, m."""
+        lo, hi = self.lmp.extract_box()[:2]
+        return np.column_stack([lo, hi])
 
     def _stress(self, g) -> np.ndarray:
         """Contact stress x volume per grain (see dem.simulation.contact_stress)."""
