@@ -4,9 +4,13 @@
   (c + velocity maps, and with second moments for T), 8,000 grains in a
   20 d x 20 d channel flow 18 d deep, bins of one diameter (target >= 5e6);
   and the whole coarse_grain() from particles.h5 (reading included);
-- reading: frames per second through ParticleFrames on particles.h5, our
-  LAMMPS dump reader, and MDAnalysis's LAMMPSDUMP reader on the same frames
-  written as a dump custom text file;
+- writing: seconds per appended frame of the H5MD ParticleWriter against the
+  previous layout's writer (dem.particles.legacy, the baseline), measured in
+  the same run, interleaved, best of several repeats (target: within 10 %);
+- reading: frames per second through ParticleFrames on particles.h5 (H5MD)
+  against the same frames in the previous layout (target: within 20 %), our
+  LAMMPS dump reader, MDAnalysis's LAMMPSDUMP reader on the same frames
+  written as a dump custom text file, and MDAnalysis's H5MD reader on our file;
 - memory: peak traced allocations (tracemalloc, fresh subprocess each) of
   coarse_grain() against the number of frames: flat when streaming.
 
@@ -31,8 +35,9 @@ sys.path.insert(0, str(ROOT))
 from dem.analysis import kernels  # noqa: E402
 from dem.analysis.fields import BinSpec, coarse_grain  # noqa: E402
 from dem.particles.frames import ParticleFrames  # noqa: E402
-from dem.particles.writer import ParticleWriter
-from dem.particles.lammps_dump import read_lammps_dump, write_lammps_dump
+from dem.particles.legacy import LegacyParticleWriter  # noqa: E402
+from dem.particles.writer import ParticleWriter  # noqa: E402
+from dem.particles.lammps_dump import read_lammps_dump, write_lammps_dump  # noqa: E402
 
 D = 0.75e-3
 
@@ -48,16 +53,49 @@ def synthetic_flow(n=8000, seed=0):
     return pos, vel, scene
 
 
-def write_h5(path, n_frames, n=8000, seed=0):
+def synthetic_frames(n_frames, n=8000, seed=0):
     pos, vel, scene = synthetic_flow(n, seed)
     rng = np.random.default_rng(seed + 1)
-    with ParticleWriter(path, ids=np.arange(1, n + 1), radius=np.full(n, D / 2), types=np.ones(n, dtype=np.int32),
-                        scene_json=json.dumps(scene), lammps_version="synthetic") as w:
-        for t in range(n_frames):
-            p = pos.copy()
-            p[:, 1] = (p[:, 1] + rng.uniform(0, 20 * D)) % (20 * D)
-            w.append(t * 1e-3, t * 250, p, vel + rng.normal(0, 0.005, vel.shape))
-    return path
+    frames = []
+    for t in range(n_frames):
+        p = pos.copy()
+        p[:, 1] = (p[:, 1] + rng.uniform(0, 20 * D)) % (20 * D)
+        frames.append((t * 1e-3, t * 250, p, vel + rng.normal(0, 0.005, vel.shape)))
+    return frames, scene
+
+
+BOX = np.array([[0.0, 20 * D], [0.0, 20 * D], [0.0, 20 * D]])
+
+
+def write_h5(path, n_frames, n=8000, seed=0, legacy=False, frames=None):
+    """Write synthetic frames with the H5MD writer (or the previous layout's); returns (path, s per frame)."""
+    frames, scene = frames or synthetic_frames(n_frames, n, seed)
+    n = len(frames[0][2])
+    common = dict(ids=np.arange(1, n + 1), radius=np.full(n, D / 2), types=np.ones(n, dtype=np.int32),
+                  scene_json=json.dumps(scene), lammps_version="synthetic")
+    w = LegacyParticleWriter(path, **common) if legacy else ParticleWriter(path, **common, box=BOX)
+    t0 = time.perf_counter()
+    with w:
+        for fr in frames:
+            if legacy:
+                w.append(*fr)
+            else:
+                w.append(*fr, box=BOX)  # a box per frame, as a run writes it
+    return path, (time.perf_counter() - t0) / len(frames)
+
+
+def bench_writing(tmp, n_frames, repeats=5):
+    data = synthetic_frames(n_frames)
+    best = {"h5md": np.inf, "previous_layout": np.inf}
+    for _ in range(repeats):  # interleaved so both see the same machine load
+        for label, legacy in (("previous_layout", True), ("h5md", False)):
+            path, per_frame = write_h5(tmp / f"w_{label}.h5", n_frames, legacy=legacy, frames=data)
+            best[label] = min(best[label], per_frame)
+            path.unlink()
+    return {"n_particles": len(data[0][0][2]), "n_frames": n_frames,
+            "h5md_s_per_frame": best["h5md"], "previous_layout_s_per_frame": best["previous_layout"],
+            "h5md_over_previous": best["h5md"] / best["previous_layout"], "target_ratio": 1.10,
+            "meets_target": bool(best["h5md"] <= 1.10 * best["previous_layout"])}
 
 
 def bench_kernel(n_frames):
@@ -85,8 +123,10 @@ def bench_kernel(n_frames):
     return out
 
 
-def bench_reading(tmp, n_frames):
-    h5 = write_h5(tmp / "read.h5", n_frames)
+def bench_reading(tmp, n_frames, repeats=3):
+    data = synthetic_frames(n_frames)
+    h5, _ = write_h5(tmp / "read.h5", n_frames, frames=data)
+    old, _ = write_h5(tmp / "read_previous.h5", n_frames, legacy=True, frames=data)
     frames = ParticleFrames.open(h5)
     dump = write_lammps_dump(tmp / "read.dump", frames, with_time=False)
 
@@ -98,8 +138,12 @@ def bench_reading(tmp, n_frames):
             _ = fr
         return k / (time.perf_counter() - t0)
 
+    h5md_rate = max(rate(ParticleFrames.open(h5).iter_frames()) for _ in range(repeats))
+    previous_rate = max(rate(ParticleFrames.open(old).iter_frames()) for _ in range(repeats))
     out = {"n_particles": frames.n_particles, "n_frames": n_frames,
-           "particles_h5": rate(frames.iter_frames()),
+           "particles_h5": h5md_rate, "particles_h5_previous_layout": previous_rate,
+           "h5md_over_previous": h5md_rate / previous_rate, "target_ratio_min": 0.80,
+           "meets_target": bool(h5md_rate >= 0.80 * previous_rate),
            "granflow_dump_reader": rate(read_lammps_dump(dump, timestep=4e-6).iter_frames())}
     try:
         import MDAnalysis as mda
@@ -117,13 +161,24 @@ def bench_reading(tmp, n_frames):
     except Exception as exc:  # the comparison is optional; say why it is missing
         out["mdanalysis_dump_reader"] = None
         out["mdanalysis_error"] = f"{type(exc).__name__}: {exc}"
+    try:
+        from dem.particles.mdanalysis_input import universe
+
+        t0 = time.perf_counter()
+        u = universe(h5)
+        for ts in u.trajectory:
+            _ = ts.positions, ts.velocities
+        out["mdanalysis_h5md_reader"] = u.trajectory.n_frames / (time.perf_counter() - t0)
+    except Exception as exc:  # optional comparison; say why it is missing
+        out["mdanalysis_h5md_reader"] = None
+        out["mdanalysis_h5md_error"] = f"{type(exc).__name__}: {exc}"
     out["dump_file_mb"] = os.path.getsize(dump) / 1e6
     out["h5_file_mb"] = os.path.getsize(h5) / 1e6
     return out
 
 
 def bench_pipeline(tmp, n_frames):
-    h5 = write_h5(tmp / "pipe.h5", n_frames)
+    h5, _ = write_h5(tmp / "pipe.h5", n_frames)
     frames = ParticleFrames.open(h5)
     coarse_grain(frames, BinSpec(n_blocks=2, stop_time=1e-3))  # compile / load the cache
     t0 = time.perf_counter()
@@ -148,7 +203,7 @@ print(peak, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 def bench_memory(tmp, counts):
     rows = []
     for n_frames in counts:
-        h5 = write_h5(tmp / f"mem{n_frames}.h5", n_frames, n=4000)
+        h5, _ = write_h5(tmp / f"mem{n_frames}.h5", n_frames, n=4000)
         res = subprocess.run([sys.executable, "-c", MEMORY_CHILD.format(root=str(ROOT), path=str(h5))],
                              capture_output=True, text=True, check=True)
         peak, rss = res.stdout.split()
@@ -165,6 +220,7 @@ def main(argv=None):
             "binning_particle_frames_per_s_one_core": bench_kernel(20 if quick else 100),
             "binning_target": 5e6,
             "coarse_grain_from_h5_particle_frames_per_s": bench_pipeline(tmp, 20 if quick else 60),
+            "writing_particles_h5": bench_writing(tmp, 10 if quick else 40),
             "reading_frames_per_s": bench_reading(tmp, 10 if quick else 30),
             "peak_memory_vs_frames": bench_memory(tmp, (10, 40) if quick else (10, 40, 160)),
         }
