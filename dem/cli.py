@@ -10,7 +10,9 @@ def register(subparsers) -> None:
     group = dem.add_subparsers(dest="dem_command", required=True, metavar="DEM_COMMAND")
     # One line per stage; each stage's commands module defines register(group).
     from dem.analysis import commands as analysis_commands
+    from dem.analysis import render as render_commands
     from dem.simulation import commands as run_commands
 
     run_commands.register(group)
     analysis_commands.register(group)
+    render_commands.register(group)

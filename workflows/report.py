@@ -147,8 +147,20 @@ def _campaign_section(camp: Path, fig_dir: Path, out: Path) -> list[str]:
             dst = fig_dir / f"{row['job']}_{p}"
             shutil.copyfile(an / p, dst)
             md.append(f"![{p}]({_rel(dst, out)})")
+        md += _grains_figure(camp / "jobs" / row["job"], fig_dir / f"{row['job']}_grains.png", out)
         md.append("")
     return md
+
+
+def _grains_figure(job: Path, png: Path, out: Path) -> list[str]:
+    """The job's last frame drawn by ``granflow dem render`` (grains at true size), or why not."""
+    from dem.analysis.render import render
+
+    try:
+        render(job / "run", png, analysis_dir=job / "analysis")
+    except ValueError as exc:  # e.g. particles.h5 removed to save space: say so, keep the report
+        return [f"(no picture of the grains: {str(exc).splitlines()[0]})"]
+    return [f"![grains]({_rel(png, out)})"]
 
 
 def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
