@@ -11,8 +11,10 @@ def register(subparsers) -> None:
     # One line per stage; each stage's commands module defines register(group).
     from dem.analysis import commands as analysis_commands
     from dem.analysis import render as render_commands
+    from dem.particles import commands as particle_commands
     from dem.simulation import commands as run_commands
 
     run_commands.register(group)
     analysis_commands.register(group)
     render_commands.register(group)
+    particle_commands.register(group)
