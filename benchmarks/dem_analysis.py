@@ -123,7 +123,7 @@ def bench_kernel(n_frames):
     return out
 
 
-def bench_reading(tmp, n_frames, repeats=3):
+def bench_reading(tmp, n_frames, repeats=9):
     data = synthetic_frames(n_frames)
     h5, _ = write_h5(tmp / "read.h5", n_frames, frames=data)
     old, _ = write_h5(tmp / "read_previous.h5", n_frames, legacy=True, frames=data)
@@ -138,8 +138,10 @@ def bench_reading(tmp, n_frames, repeats=3):
             _ = fr
         return k / (time.perf_counter() - t0)
 
-    h5md_rate = max(rate(ParticleFrames.open(h5).iter_frames()) for _ in range(repeats))
-    previous_rate = max(rate(ParticleFrames.open(old).iter_frames()) for _ in range(repeats))
+    h5md_rate = previous_rate = 0.0
+    for _ in range(repeats):  # interleaved, best of: a read of 30 frames takes only ~10 ms
+        previous_rate = max(previous_rate, rate(ParticleFrames.open(old).iter_frames()))
+        h5md_rate = max(h5md_rate, rate(ParticleFrames.open(h5).iter_frames()))
     out = {"n_particles": frames.n_particles, "n_frames": n_frames,
            "particles_h5": h5md_rate, "particles_h5_previous_layout": previous_rate,
            "h5md_over_previous": h5md_rate / previous_rate, "target_ratio_min": 0.80,
@@ -221,7 +223,7 @@ def main(argv=None):
             "binning_target": 5e6,
             "coarse_grain_from_h5_particle_frames_per_s": bench_pipeline(tmp, 20 if quick else 60),
             "writing_particles_h5": bench_writing(tmp, 10 if quick else 40),
-            "reading_frames_per_s": bench_reading(tmp, 10 if quick else 30),
+            "reading_frames_per_s": bench_reading(tmp, 10 if quick else 60),
             "peak_memory_vs_frames": bench_memory(tmp, (10, 40) if quick else (10, 40, 160)),
         }
     result["load_average_1min"] = os.getloadavg()[0]
