@@ -2,7 +2,7 @@
 
 Every quantity is SI and carries an H5MD ``unit`` attribute::
 
-    h5md/                       attrs version = [1, 1]; author/, creator/ (name, version)
+    h5md/                       attrs version = [1, 1]; author/ (name), creator/ (name "granflow", version)
     particles/all/
         box/                    attrs dimension = 3, boundary = ["none", "periodic", "none"]
                                 ("periodic" or "none" per axis x, y, z: side walls and base are fixed)

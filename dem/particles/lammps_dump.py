@@ -123,6 +123,7 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
     offsets, ends, steps, times, boxes = [], [], [], [], []
     columns: tuple[str, ...] | None = None
     n_atoms = None
+    periodic = None
     with open(path, "rb") as fh:
         line = fh.readline()
         if not line.startswith(b"ITEM:"):
@@ -147,6 +148,8 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
                 elif line.startswith(b"ITEM: NUMBER OF ATOMS"):
                     n = int(fh.readline())
                 elif line.startswith(b"ITEM: BOX BOUNDS"):
+                    flags = line.split()[3:6]  # e.g. ff pp fm: "pp" marks a periodic axis
+                    periodic = tuple(f == b"pp" for f in flags) if len(flags) == 3 else None
                     box = [[float(v) for v in fh.readline().split()[:2]] for _ in range(3)]
                 else:
                     raise ParticleDataError(f"{path}: malformed dump near frame {len(offsets)}: {line[:40]!r}")
@@ -202,7 +205,7 @@ def read_lammps_dump(path, *, timestep: float | None = None, scene: dict | None 
     return ParticleFrames(path=path, ids=ids, radius=radius, types=types, times=times_a, steps=steps_a,
                           scene=dict(scene or {}), has_stress=bool(_stress_columns(columns)),
                           lammps_version="unknown (LAMMPS dump)", source="lammps-dump",
-                          box=idx.box[0], dump_index=idx)
+                          box=idx.box[0], periodic=periodic, dump_index=idx)
 
 
 def write_lammps_dump(path, frames: ParticleFrames, *, start=0, stop=None, stride=1, with_time=True) -> Path:

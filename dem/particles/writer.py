@@ -17,6 +17,15 @@ from dem.particles.errors import ParticleDataError
 from granflow_io import temporary_path
 
 
+def _granflow_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("granflow")
+    except PackageNotFoundError:  # run from a source tree without installing
+        return "unknown"
+
+
 def frames_per_chunk(n_particles: int, width: int) -> int:
     """Frames per HDF5 chunk: about 1 MiB, large enough for fast sequential reads, small
     enough that appending a frame rewrites little."""
@@ -114,7 +123,7 @@ class ParticleWriter:
         root = f.create_group("h5md")
         root.attrs["version"] = np.array(h5md.VERSION, dtype=np.int32)
         root.create_group("author").attrs["name"] = "granflow"
-        root.create_group("creator").attrs.update({"name": "granflow", "version": str(lammps_version)})
+        root.create_group("creator").attrs.update({"name": "granflow", "version": _granflow_version()})
         self._meta = params = f.create_group("parameters")
         params.attrs.update({"format": h5md.FORMAT, "scene": scene_json, "units": "si",
                              "lammps_version": str(lammps_version), "complete": False})

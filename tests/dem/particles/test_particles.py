@@ -156,6 +156,7 @@ def test_lammps_dump_scaled_coordinates_and_stress_columns(tmp_path):
     path.write_text(text)
     d = read_lammps_dump(path, timestep=1e-3)
     assert d.has_stress and list(d.ids) == [1, 2] and list(d.types) == [2, 1]
+    assert d.periodic == (False, True, False)  # from "BOX BOUNDS ff pp ff"
     np.testing.assert_allclose(d.radius, 0.1)
     assert d.times[0] == pytest.approx(5e-3)
     (f,) = list(d.iter_frames())
