@@ -35,6 +35,7 @@ from continuum.models.closures import C_STAR_MAX, FORMAT, UNITS
 from continuum.models.closures import DILATANCY_FORMULA as RELATION
 from dem.simulation.scene import GRAVITY
 from granflow_io import write_text
+from workflows import ratio_law
 
 MIN_RUNS = 3                   # the two-parameter fits need one more point than parameters
 THESIS_CHANNEL_WIDTH = 0.10    # m, the default target channel
@@ -294,56 +295,43 @@ def calibrate(campaign_dir, output=None, *, target_width: float | None = None, t
 
 
 def ratio_trends(runs, d: float, target_w_d: float, target_h_d: float) -> dict:
-    """r = b0 + b1 ln(W/d) + b2 ln(h/d), with terms only for what the campaign varied."""
+    """Each wall ratio against width with the saturating law of workflows/ratio_law.py
+    (r_inf + b d/W [+ c (d/W)^2], plus h/d and wall-friction terms where the campaign
+    varied them): its value as W -> infinity and at the target channel, Student-t intervals."""
     w_d = _col(runs, "scene.channel.width")
     h_d = _col(runs, "h_mean") / d
-    regressors = {"ln_width_over_d": (np.log(w_d), math.log(target_w_d)),
-                  "ln_h_over_d": (np.log(h_d), math.log(target_h_d))}
-    used = [k for k, (x, _) in regressors.items() if np.ptp(x) > VARIES]
+    mu_w = _col(runs, "scene.walls.friction") if "scene.walls.friction" in runs else None
     out = {"target": {"width_over_d": target_w_d, "h_over_d": target_h_d, "width_m": target_w_d * d},
            "sampled": {"width_over_d": [float(w_d.min()), float(w_d.max())],
                        "h_over_d": [float(h_d.min()), float(h_d.max())]},
-           "terms": used}
-    unconstrained = [k for k in regressors if k not in used and abs(regressors[k][1] - float(np.mean(regressors[k][0])))
-                     > VARIES]
-    n = len(runs)
-    while used and n <= len(used) + 1:      # keep one degree of freedom for the uncertainty
-        unconstrained.append(used.pop())
-    # How far beyond the sampled range the target lies, per variable (1 = inside it).
-    factors = {}
-    for key, (x, xt) in regressors.items():
-        lo, hi = float(np.exp(x.min())), float(np.exp(x.max()))
-        t = math.exp(xt)
-        factors[key.replace("ln_", "")] = t / hi if t > hi else (lo / t if t < lo else 1.0)
-    out["extrapolation_factor"] = factors
-    far = {k: f for k, f in factors.items() if f > 1.5 and f"ln_{k}" in used}
+           "law": "r(W) = r_inf + b1 d/W + b2 (d/W)^2 (b2 with >= 5 widths) [+ b_h (h/d - target) + b_mu (mu_w - mode)]"}
     for r in ("r_h", "r_U", "r_C"):
-        y = _col(runs, r)
-        X = np.column_stack([np.ones(n)] + [regressors[k][0] for k in used])
-        fit = linear_fit(X, y, _err(runs, r), names=["b0"] + [f"b_{k}" for k in used])
-        entry = {"fit": fit, "mean": _mean_spread(y)}
+        fit = ratio_law.fit_ratio(_col(runs, r), _err(runs, r), w_d, h_d, mu_w,
+                                  target_width_over_d=target_w_d, target_h_over_d=target_h_d)
+        entry = {"fit": fit, "mean": _mean_spread(_col(runs, r))}
+        ext = fit["extrapolation"]
         if fit["converged"]:
-            xt = np.array([1.0] + [regressors[k][1] for k in used])
-            cov = np.asarray(fit["covariance"])
-            val = float(xt @ np.array([fit["parameters"][p]["value"] for p in fit["parameters"]]))
-            se_par = float(math.sqrt(max(xt @ cov @ xt, 0.0)))
-            se = math.sqrt(se_par ** 2 + fit["rms_residual"] ** 2)
-            entry["extrapolation"] = {"value": val, "stderr": se, "stderr_parameters": se_par,
-                                      "constrained": not unconstrained,
-                                      "note": _ratio_note(unconstrained, far)}
+            at = fit["at_target"]
+            entry["r_inf"] = fit["r_inf"]
+            entry["extrapolation"] = {"value": at["value"], "stderr": at["stderr"],
+                                      "confidence_interval": at["confidence_interval"],
+                                      "prediction_interval": at["prediction_interval"],
+                                      "constrained": True, "outside": ext["outside"],
+                                      "note": _ratio_note(ext)}
         else:
-            entry["extrapolation"] = {"value": None, "stderr": None, "constrained": False, "note": fit["reason"]}
+            entry["extrapolation"] = {"value": None, "stderr": None, "constrained": False,
+                                      "outside": ext["outside"], "note": fit["reason"]}
         out[r] = entry
+    out["terms"] = out["r_U"]["fit"]["terms"]
+    out["extrapolation_factor"] = out["r_U"]["fit"]["extrapolation"]["factor"]
     return out
 
 
-def _ratio_note(unconstrained, far) -> str:
-    if unconstrained:
-        return ("not constrained: the campaign did not vary " + ", ".join(k.replace("ln_", "") for k in unconstrained)
-                + "; the value assumes no dependence on it")
+def _ratio_note(ext: dict) -> str:
+    far = {k: f for k, f in ext["factor"].items() if f > 1.0}
     if far:
         return ("extrapolated " + ", ".join(f"{f:.1f}x beyond the sampled {k}" for k, f in far.items())
-                + ": the log-linear trend is an assumption that far out; the stderr covers only the fit")
+                + ": the interval covers the fit, not the law's form that far out")
     return "within the campaign's range"
 
 

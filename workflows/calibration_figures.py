@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from granflow_io import save_figure
+from workflows import ratio_law
 
 
 def pyplot():
@@ -105,29 +106,30 @@ def plot_calibration(closure: dict, out: Path) -> list[Path]:
     for j, r in enumerate(("r_h", "r_U", "r_C")):
         y = np.array(data[r])
         e = np.array(data[f"{r}_stderr"]) if data.get(f"{r}_stderr") else None
-        ex = rt[r]["extrapolation"]
-        for i, (x, key, label) in enumerate(((wd, "width_over_d", "width / d"), (hd, "h_over_d", "h / d"))):
-            ax = axes[i, j]
-            _points(ax, x, y, e, steady)
-            fit = rt[r]["fit"]
-            tx = rt["target"][key]
-            if fit.get("converged"):
-                # The fitted trend along this axis, the other regressor at the campaign's mean.
-                pars = fit["parameters"]
-                xs = np.geomspace(min(x.min(), tx), max(x.max(), tx), 100)
-                ys = np.full_like(xs, pars["b0"]["value"])
-                for term, col in (("ln_width_over_d", wd), ("ln_h_over_d", hd)):
-                    b = pars.get(f"b_{term}")
-                    if b is not None:
-                        ys = ys + b["value"] * (np.log(xs) if term.endswith(key) else np.mean(np.log(col)))
-                ax.plot(xs, ys, "--", color="C2", label="fitted trend")
-            if ex["value"] is not None:
-                ax.errorbar([tx], [ex["value"]], yerr=[ex["stderr"]], fmt="s", color="C3",
-                            label="target" + ("" if ex["constrained"] else " (not constrained)"))
-            if key == "width_over_d":
-                ax.set_xscale("log")
-            ax.set(xlabel=label, ylabel=r)
-            ax.legend(fontsize=7)
+        ex, fit = rt[r]["extrapolation"], rt[r]["fit"]
+        tx = rt["target"]["width_over_d"]
+        ax = axes[0, j]
+        _points(ax, wd, y, e, steady)
+        if fit.get("converged"):
+            xs = np.geomspace(min(wd.min(), tx) / 1.2, max(wd.max(), tx) * 1.5, 200)
+            lo, hi = ratio_law.confidence_band(fit, xs)
+            ax.plot(xs, ratio_law.predict(fit, xs), "--", color="C2", label="saturating law")
+            ax.fill_between(xs, lo, hi, color="C2", alpha=0.2, label=f"{fit['level']:.0%} confidence")
+            ri = fit["r_inf"]
+            ax.axhline(ri["value"], color="C4", lw=0.8, ls=":",
+                       label=f"r_inf = {ri['value']:.3g} [{ri['confidence_interval'][0]:.3g}, "
+                             f"{ri['confidence_interval'][1]:.3g}]")
+        if ex["value"] is not None:
+            ax.errorbar([tx], [ex["value"]], yerr=[[ex["value"] - ex["prediction_interval"][0]],
+                                                   [ex["prediction_interval"][1] - ex["value"]]],
+                        fmt="s", color="C3", label="target (prediction interval)"
+                        + (", extrapolated" if ex.get("outside") else ""))
+        ax.set_xscale("log")
+        ax.set(xlabel="width / d", ylabel=r)
+        ax.legend(fontsize=6)
+        ax = axes[1, j]
+        _points(ax, hd, y, e, steady)
+        ax.set(xlabel="h / d", ylabel=r)
     fig.suptitle("wall-to-bulk ratios and their extrapolation to the target channel")
     fig.tight_layout()
     written.append(save_and_close(fig, out / "calibration_ratios.png"))

@@ -183,15 +183,25 @@ def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
            f"Target: width {rt['target']['width_m'] * 100:.3g} cm = {rt['target']['width_over_d']:.0f} d, "
            f"h/d = {rt['target']['h_over_d']:.3g}; campaign sampled width/d {rt['sampled']['width_over_d']} and "
            f"h/d {[round(x, 2) for x in rt['sampled']['h_over_d']]} (terms fitted: {rt['terms'] or 'none'}).", "",
-           "| ratio | campaign mean (min-max) | at target | stderr | note |", "|---|---|---|---|---|"]
+           "Law: " + rt.get("law", "") + ".", "",
+           "| ratio | campaign mean (min-max) | at target | 95 % confidence | 95 % prediction | W -> infinity | note |",
+           "|---|---|---|---|---|---|---|"]
     for r in ("r_h", "r_U", "r_C"):
         m, ex = rt[r]["mean"], rt[r]["extrapolation"]
-        val = "" if ex["value"] is None else f"{ex['value']:.3g}"
-        se = "" if ex.get("stderr") is None else f"{ex['stderr']:.2g}"
-        md.append(f"| {r} | {m['mean']:.3g} ({m['min']:.3g}-{m['max']:.3g}) | {val} | {se} | {ex['note']} |")
+        val = "" if ex["value"] is None else f"{ex['value']:.3g} +- {ex['stderr']:.2g}"
+        ci = _interval(ex.get("confidence_interval"))
+        pi = _interval(ex.get("prediction_interval"))
+        ri = rt[r].get("r_inf")
+        inf = "" if not ri else f"{ri['value']:.3g} {_interval(ri['confidence_interval'])}"
+        md.append(f"| {r} | {m['mean']:.3g} ({m['min']:.3g}-{m['max']:.3g}) | {val} | {ci} | {pi} | {inf} | "
+                  f"{ex['note']} |")
     md += ["", "The thesis's 10 cm channel gave about 1.35, 1.45 and 1.15: scaled runs are only useful with the "
            "distance of their ratios from the full-size ones, which the table states.", ""]
     return md
+
+
+def _interval(iv) -> str:
+    return "" if not iv else f"[{iv[0]:.3g}, {iv[1]:.3g}]"
 
 
 DEPOSIT_ROWS = (("at_rest_from_s", "at rest from (s)", "{}"), ("deposit_slope_deg", "deposit surface slope (deg)", "{:.3g}"),

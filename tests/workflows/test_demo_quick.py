@@ -26,7 +26,9 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
         assert all(p["stderr"] is None or p["stderr"] >= 0 for p in fits[name]["parameters"].values())
     assert len(fits["parity"]["q_dem"]) == 3
     for r in ("r_h", "r_U", "r_C"):
-        assert closure["fit_quality"]["ratios"][r]["extrapolation"]["value"] is not None
+        # the quick campaign has one channel width: the width law is refused with its reason
+        ex = closure["fit_quality"]["ratios"][r]["extrapolation"]
+        assert ex["value"] is None and "one channel width" in ex["note"]
     loaded = Closure.from_json(out / "closure.json")    # the continuum model's reader accepts it
     assert loaded.d == 0.75e-3 and loaded.e1 == closure["values"]["e1"]
     text = report.read_text()
