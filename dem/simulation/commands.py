@@ -24,6 +24,9 @@ def register(group) -> None:
     r.add_argument("scene", type=Path, help="scene TOML file")
     r.add_argument("--out", type=Path, required=True, help="output folder")
     r.add_argument("--np", type=int, default=1, help="MPI ranks (via the mpich wheel's mpiexec)")
+    r.add_argument("--launcher", metavar="COMMAND",
+                   help="the site's MPI launcher instead of the wheel's mpiexec, e.g. 'srun' or "
+                        "'mpiexec -f hosts'; '-n NP' is appended unless COMMAND holds {np}")
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.add_argument("--resume", action="store_true", help="continue from DIR/restart/ if present")
     r.set_defaults(handler=run_command)
@@ -43,7 +46,8 @@ def input_command(args) -> int:
 def run_command(args) -> int:
     from dem.simulation.run import run_scene  # imports LAMMPS only when a run is asked for
     scene = Scene.from_toml(args.scene)
-    record = run_scene(scene, args.out, np=args.np, progress=not args.quiet, resume=args.resume)
+    record = run_scene(scene, args.out, np=args.np, progress=not args.quiet, resume=args.resume,
+                       launcher=args.launcher)
     print(f"{scene.name} ({scene.id}): {record.verdict} after {record.simulated_time:.3f} s simulated, "
           f"{record.wall_time:.1f} s wall; {record.n_frames} frames -> {args.out}")
     # An unsteady verdict is a result, not a failure: exit 0, and say so in run.json.

@@ -20,6 +20,8 @@ import argparse
 import json
 import math
 import os
+import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -65,28 +67,46 @@ class RunRecord:
 
 
 def run_scene(scene: Scene, out_dir: Path, np: int = 1, progress: bool = True,
-              resume: bool = False) -> RunRecord:
+              resume: bool = False, launcher: str | None = None) -> RunRecord:
     """Run ``scene`` into ``out_dir``; see the module docstring. Raises SceneError for scenes
-    refused before LAMMPS starts and LammpsError when LAMMPS stops with an error."""
+    refused before LAMMPS starts and LammpsError when LAMMPS stops with an error.
+
+    ``launcher`` replaces the wheel's ``mpiexec`` with the site's MPI launcher, e.g.
+    ``"srun"`` or ``"mpiexec -f hosts"``: the ranks are appended as ``-n NP`` unless the
+    text holds ``{np}`` itself (``"srun --ntasks={np}"``)."""
     out_dir = Path(out_dir)
     preflight.check(scene)
     if not isinstance(np, int) or np < 1:
         raise ValueError(f"np = {np!r} is not allowed: expected a positive integer")
+    launch = launcher_command(launcher, np) if launcher is not None else None
     out_dir.mkdir(parents=True, exist_ok=True)
-    if np > 1:
-        return _relaunch(scene, out_dir, np, progress, resume)
+    if np > 1 or launch is not None:
+        return _relaunch(scene, out_dir, np, progress, resume, launch)
     return _Runner(scene, out_dir, progress, resume).run()
 
 
-def _relaunch(scene: Scene, out_dir: Path, np: int, progress: bool, resume: bool) -> RunRecord:
-    """Run this module under the wheel's mpiexec; every rank runs LAMMPS, rank 0 writes files."""
+def launcher_command(launcher: str, np: int) -> list[str]:
+    """The launcher's words with the rank count; refused in one line if its program is not found."""
+    words = shlex.split(launcher.replace("{np}", str(np)))
+    if not words:
+        raise ValueError("launcher = '' is not allowed: expected an MPI launcher command such as 'srun'")
+    if shutil.which(words[0]) is None:
+        raise ValueError(f"launcher = {launcher!r} is not allowed: {words[0]!r} is not an executable on PATH")
+    return words if "{np}" in launcher else words + ["-n", str(np)]
+
+
+def _relaunch(scene: Scene, out_dir: Path, np: int, progress: bool, resume: bool,
+              launch: list[str] | None = None) -> RunRecord:
+    """Run this module under an MPI launcher (default: the wheel's mpiexec); every rank runs
+    LAMMPS, rank 0 writes files."""
     scene_file = out_dir / "scene.json"
     write_text(scene_file, scene.to_json())
-    mpiexec = Path(sys.executable).parent / "mpiexec"
-    if not mpiexec.exists():
-        mpiexec = mpich_file("bin/mpiexec")
-    cmd = [str(mpiexec), "-n", str(np), sys.executable, "-m", "dem.simulation.run", str(scene_file),
-           "--out", str(out_dir)]
+    if launch is None:
+        mpiexec = Path(sys.executable).parent / "mpiexec"
+        if not mpiexec.exists():
+            mpiexec = mpich_file("bin/mpiexec")
+        launch = [str(mpiexec), "-n", str(np)]
+    cmd = launch + [sys.executable, "-m", "dem.simulation.run", str(scene_file), "--out", str(out_dir)]
     cmd += [] if progress else ["--quiet"]
     cmd += ["--resume"] if resume else []
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[2])]
