@@ -86,7 +86,8 @@ class Deck:
 
     def text(self) -> str:
         """The complete stand-alone input."""
-        parts = [self.setup()]
+        head, _, rest = self.setup().partition("\n")   # the note goes right under the title line
+        parts = [head + "\n", self.run_length_note(), rest]
         for p in self.phases:
             parts.append(f"\n# ---- phase: {p.name} ----\n")
             parts.append(p.before + p.stock_before)
@@ -94,6 +95,19 @@ class Deck:
                 parts.append(f"run             {p.steps}\n")
             parts.append(p.stock_after + p.after)
         return "".join(parts)
+
+
+    def run_length_note(self) -> str:
+        """Comment block: the stand-alone input has no steady-state test, so it runs every phase
+        to its full length; says how long that is."""
+        lines = "".join(f"#   {p.name:<8} {p.steps:>12,d} steps  {p.steps * self.timestep:9.4g} s\n"
+                        for p in self.phases if p.steps > 0)
+        total = sum(p.steps for p in self.phases)
+        return ("# No steady-state test here: unlike `granflow dem run`, which ends the flow phase when\n"
+                "# the steady test holds and samples only after it, this input runs every phase to its\n"
+                "# full length (settling may also end early on its energy criterion):\n" + lines
+                + f"#   total    {total:>12,d} steps  {total * self.timestep:9.4g} s simulated at dt = "
+                  f"{self.timestep:.4g} s\n")
 
 
 def steps_for(seconds: float, dt: float) -> int:
