@@ -2,8 +2,11 @@
 its checks and HDF5 sampling) against the same generated input run by the wheel's `lmp`,
 and the speed-up on 2 MPI ranks. Prints one JSON object.
 
-Targets (issue 3): in-process / lmp >= 0.95 (orchestration and sampling cost at most 5 %),
-2-rank speed-up >= 1.8. Both runs do the same phases with the same fixed lengths: the
+Two scenes: the 12 d chute (about 2,000 grains) and the reference campaign's widest
+channel (133 d wide, 10 d long, 11 d deep: about 17,500 grains, where MPI matters; a few
+thousand steps). Targets (issues 3 and 14): in-process / lmp >= 0.95 on each rank count
+(orchestration and sampling cost at most 5 %), 2-rank speed-up >= 1.8.
+`--scene chute|wide|all` picks the scenes (default all). Both runs do the same phases with the same fixed lengths: the
 steady test is switched off by a tolerance no flow can meet, and settling by an energy
 threshold no pile reaches, so the step counts agree exactly. `lmp_speedup_2_ranks` runs the
 stock binary on 2 ranks as well: on a machine shared with other work, both speed-ups fall
@@ -11,6 +14,7 @@ together, which tells contention from orchestration cost. Run it on a quiet mach
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import re
@@ -36,6 +40,17 @@ SCENE = {
             "steady_tolerance": 1e-9, "sample_unsteady": True, "max_overlap": 0.4},
     "sampling": {"interval": 0.001},
 }
+# The widest channel of campaigns/reference-width.toml, run for about 4,000 steps.
+WIDE = {
+    "name": "bench-wide-133d",
+    "particles": {"youngs_modulus": 1e6, "diameter_spread": 0.1},
+    "walls": {"youngs_modulus": 1e6},
+    "channel": {"width": 133.33, "length": 10, "fill_height": 11, "slope": 24.0, "base": "rough"},
+    "run": {"insert_density": 0.5, "settle_time": 0.004, "settle_energy": 1e-30, "tilt_time": 0.001,
+            "flow_time": 0.004, "sample_time": 0.002, "check_interval": 0.001, "steady_window": 0.005,
+            "steady_tolerance": 1e-9, "sample_unsteady": True, "max_overlap": 0.4},
+    "sampling": {"interval": 0.001},
+}
 
 
 def _loop_time(log: Path) -> float:
@@ -43,8 +58,9 @@ def _loop_time(log: Path) -> float:
     return sum(float(t) for t in re.findall(r"Loop time of ([0-9.eE+-]+) on", log.read_text()))
 
 
-def main() -> None:
-    scene = Scene.from_dict(SCENE)
+def measure(scene_dict: dict) -> dict:
+    """In-process and stock lmp, 1 and 2 ranks, the same input and step counts."""
+    scene = Scene.from_dict(scene_dict)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
@@ -75,8 +91,10 @@ def main() -> None:
     n, steps = rec1.n_particles, rec1.steps
     inproc = n * steps / wall_inproc
     stock = n * steps / wall_lmp
-    out = {
-        "benchmark": "dem_throughput",
+    np2 = n * rec2.steps / wall_np2
+    stock2 = n * steps / wall_lmp_np2
+    return {
+        "scene": scene.name,
         "particles": n,
         "steps": steps,
         "frames_sampled": rec1.n_frames,
@@ -85,7 +103,9 @@ def main() -> None:
         "lmp_particle_steps_per_s": round(stock),
         "inprocess_over_lmp": round(inproc / stock, 3),
         "target_inprocess_over_lmp": 0.95,
-        "np2_particle_steps_per_s": round(n * rec2.steps / wall_np2),
+        "np2_particle_steps_per_s": round(np2),
+        "lmp_np2_particle_steps_per_s": round(stock2),
+        "inprocess_over_lmp_np2": round(np2 / stock2, 3),
         "speedup_2_ranks": round(wall_inproc / wall_np2, 3),
         "target_speedup_2_ranks": 1.8,
         "lmp_speedup_2_ranks": round(wall_lmp / wall_lmp_np2, 3),
@@ -101,10 +121,17 @@ def main() -> None:
         "wall_s": {"inprocess": round(wall_inproc, 2), "lmp": round(wall_lmp, 2),
                    "inprocess_np2": round(wall_np2, 2),
                    "lmp_np2": round(wall_lmp_np2, 2)},
-        "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2),
     }
-    print(json.dumps(out, indent=2))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", choices=("chute", "wide", "all"), default="all")
+    which = ap.parse_args().scene
+    scenes = {"chute": SCENE, "wide": WIDE}
+    results = [measure(scenes[k]) for k in scenes if which in (k, "all")]
+    print(json.dumps({"benchmark": "dem_throughput", "cpu_count": os.cpu_count(), "scenes": results}, indent=2))
 
 
 if __name__ == "__main__":
