@@ -23,6 +23,15 @@ def register(subparsers) -> None:
     run.add_argument("--retry-failed", action="store_true", help="run failed jobs again")
     run.set_defaults(handler=_run)
 
+    ship = group.add_parser(
+        "ship", help="copy a campaign's finished products (not the particle files) into a data folder",
+        description="Copy per finished job scene.toml, job.json, run.json, coefficients.json and fields.h5 "
+                    "into DEST/jobs/<id>/, with DEST/results.csv and DEST/PROVENANCE.md (command, commit, "
+                    "versions, machine, wall times). Re-running adds the jobs finished since.")
+    ship.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
+    ship.add_argument("--to", type=Path, required=True, metavar="DEST", help="data folder, e.g. data/reference-width")
+    ship.set_defaults(handler=_ship)
+
     cal = subparsers.add_parser(
         "calibrate", help="fit the closure relations to a campaign's coefficients; writes closure.json",
         description="Fit C(h/d), the flow-rate relation, E1 and C* of C = C* E1 / (E1 + alpha_cu Fr d/h), "
@@ -55,6 +64,17 @@ def _run(args) -> int:
     states = [job_state(run.out / "jobs" / j)["status"] for j in run.jobs]
     print(f"{len(states)} jobs: {states.count('done')} done, {states.count('failed')} failed, "
           f"{states.count('pending')} pending; results: {run.results}")
+    return 0
+
+
+def _ship(args) -> int:
+    from workflows.ship import ship
+
+    summary = ship(args.campaign_dir, args.to, command="granflow " + " ".join(sys.argv[1:]))
+    print(f"shipped {len(summary['shipped'])} jobs ({summary['bytes'] / 1e6:.2f} MB) to {args.to}; "
+          f"{len(summary['pending'])} not finished yet")
+    if summary["over_size_limit"]:
+        print("warning: the data folder is over 30 MB", file=sys.stderr)
     return 0
 
 

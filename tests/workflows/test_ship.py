@@ -1,0 +1,71 @@
+"""Shipping a campaign's products into the repository, and the shipped data's consistency
+with the code: coefficients recomputed from each shipped fields.h5 match its coefficients.json."""
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from dem.analysis.fields import FieldMap
+from dem.analysis.measures import Coefficients, MeasureSpec, measure
+from workflows.campaign import Campaign, run_campaign
+from workflows.ship import ship
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "data" / "reference-width"
+
+
+def recompute(job: Path) -> tuple[dict, dict]:
+    """(shipped values, values measured again from the shipped fields.h5 with the shipped options)."""
+    shipped = Coefficients.load(job / "coefficients.json")
+    names = {f.name for f in dataclasses.fields(MeasureSpec)}
+    spec = MeasureSpec(**{k: tuple(v) if isinstance(v, list) else v
+                          for k, v in shipped.parameters.items() if k in names})
+    again = measure(FieldMap.load(job / "fields.h5"), spec)
+    return shipped.values, again.values
+
+
+def assert_same(shipped: dict, again: dict) -> None:
+    compared = 0
+    for name, entry in shipped.items():
+        if name not in again or not isinstance(entry, dict) or not isinstance(entry.get("value"), float):
+            continue
+        assert again[name]["value"] == pytest.approx(entry["value"], rel=1e-9, abs=1e-15), name
+        compared += 1
+    assert compared >= 5
+
+
+def test_ship_copies_products_with_provenance(campaign_file, tmp_path):
+    path = campaign_file('"channel.slope" = [28.0, 30.0]')
+    out = tmp_path / "campaign"
+    run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
+    dest = tmp_path / "data"
+    summary = ship(out, dest, command="granflow campaign ship X --to Y")
+    assert len(summary["shipped"]) == 2 and not summary["pending"] and not summary["over_size_limit"]
+    for jid in summary["shipped"]:
+        job = dest / "jobs" / jid
+        assert sorted(p.name for p in job.iterdir()) == sorted(
+            ["scene.toml", "job.json", "run.json", "coefficients.json", "fields.h5"])
+        assert json.loads((job / "run.json").read_text())["lammps_version"]
+        assert_same(*recompute(job))                     # the shipped pair is consistent with the code
+    table = pd.read_csv(dest / "results.csv")
+    assert sorted(table["job"]) == sorted(summary["shipped"])
+    prov = (dest / "PROVENANCE.md").read_text()
+    for needle in ("granflow campaign ship X --to Y", "Commit:", "LAMMPS:", "lammps ", "cores", "wall time"):
+        assert needle in prov
+    assert not list(dest.rglob("*.tmp*")) and not list(dest.rglob("particles.h5"))
+
+
+def test_ship_refuses_a_folder_that_is_not_a_campaign(tmp_path):
+    with pytest.raises(ValueError, match=r"campaign_dir = .* is not allowed: it holds no campaign.json"):
+        ship(tmp_path, tmp_path / "data")
+
+
+@pytest.mark.skipif(not (SHIPPED / "jobs").exists(), reason="no reference-width job shipped yet")
+@pytest.mark.parametrize("job", sorted((SHIPPED / "jobs").glob("*")) if (SHIPPED / "jobs").exists() else [],
+                         ids=lambda p: p.name)
+def test_shipped_reference_jobs_match_the_code(job):
+    assert_same(*recompute(job))
