@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from workflows import reference
 from workflows.calibration_figures import fmt, plot_calibration, pyplot, save_and_close
 from granflow_io import write_text
 
@@ -86,6 +87,10 @@ def write_report(folder, out=None) -> Path:
     closure_path = next((p for p in (folder / "closure.json", (camp or folder) / "closure.json") if p.exists()), None)
     if closure_path is not None:
         md += _closure_section(closure_path, fig_dir, out)
+    # The shipped reference campaign (data/reference-width), labelled as shipped data.
+    widths = (json.loads(closure_path.read_text()).get("fit_quality", {}).get("data", {}).get("width_over_d")
+              if closure_path is not None else None)
+    md += reference.section(fig_dir, out, campaign_widths=widths)
     cont = folder / "continuum"
     if cont.is_dir():
         md += _continuum_section(cont, fig_dir, out)

@@ -1,0 +1,47 @@
+"""The report's reference-campaign section on a synthetic shipped table of known law."""
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pandas as pd
+
+from workflows import reference
+
+WIDTHS = [10.0, 20.0, 40.0, 80.0, 133.33]
+
+
+def _shipped(tmp_path, law):
+    rows = []
+    for k, w in enumerate(WIDTHS + [40.0, 40.0]):
+        fill, mu = (11.0, 0.3) if k < 5 else ((6.0, 0.3) if k == 5 else (11.0, 0.5))
+        row = {"job": f"j{k}", "status": "done", "scene.channel.width": w, "scene.channel.length": 10.0,
+               "scene.channel.fill_height": fill, "scene.walls.friction": mu, "scene.particles.diameter": 7.5e-4,
+               "h_mean": 12 * 7.5e-4, "Fr": 1.0, "L_v": 20 * 7.5e-4, "L_c": float("nan")}
+        for r, (r_inf, b) in law.items():
+            row[r], row[f"{r}_stderr"] = r_inf + b / w + (0.05 if k >= 5 else 0.0), 0.01
+        rows.append(row)
+    pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
+    return tmp_path
+
+
+def test_section_reports_the_law_at_133_d_beside_the_thesis(tmp_path):
+    law = {"r_h": (1.3, 1.0), "r_U": (1.5, 2.0), "r_C": (1.1, 0.5)}
+    (tmp_path / "data").mkdir()
+    data = _shipped(tmp_path / "data", law)
+    md = "\n".join(reference.section(tmp_path / "fig", tmp_path, data_dir=data, campaign_widths=[10.0, 16.0]))
+    for r, (r_inf, b) in law.items():
+        row = next(line for line in md.splitlines() if line.startswith(f"| {r} |"))
+        value = float(re.search(r"\| ([0-9.]+) \+- ", row).group(1))
+        assert abs(value - (r_inf + b / 133.33)) < 5e-3            # exact data: the law's value
+        assert f"| {reference.THESIS[r]} |" in row
+    assert "no plateau" in md and "20 d at 133 d" in md          # L_c is NaN, L_v = 20 d
+    assert "8.3 times narrower" in md                            # 133.33 / 16
+    assert "settled depth" in md and (tmp_path / "fig" / "reference_ratios.png").stat().st_size > 1000
+    width_rows = reference.width_series(pd.read_csv(data / "results.csv"))
+    assert np.allclose(width_rows["scene.channel.width"], WIDTHS)   # the depth/friction series left out
+
+
+def test_section_says_when_nothing_is_shipped(tmp_path):
+    md = reference.section(tmp_path / "fig", tmp_path, data_dir=tmp_path / "none")
+    assert any("No job of the reference campaign" in line for line in md)

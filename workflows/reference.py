@@ -1,0 +1,140 @@
+"""The shipped wide-channel reference campaign (data/reference-width) beside the thesis.
+
+The report shows the ratios the reference campaign measured at the thesis's 133 d
+channel (with the saturating law of workflows/ratio_law.py and its intervals), the
+thesis's values side by side, the sensitivity to depth and wall friction (the 40 d
+series), the cross-width profiles normalised by their bulk value, and how far a
+report's own campaign is from the target width. Everything is read from the shipped
+files; nothing is tuned to the thesis.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from workflows import ratio_law
+from workflows.calibration_figures import pyplot, save_and_close
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "data" / "reference-width"
+TARGET_WIDTH_OVER_D = 133.33
+# Thesis (chapter 6): ratios in its 10 cm channel and the wall-influence lengths.
+THESIS = {"r_h": 1.35, "r_U": 1.45, "r_C": 1.15, "L_v": 40.0, "L_c": 10.0}
+REFERENCE_WALL_FRICTION = 0.3
+
+
+def load(data_dir: Path = DATA):
+    """The shipped results table (done jobs with coefficients), or None when nothing is shipped."""
+    import pandas as pd
+
+    table = Path(data_dir) / "results.csv"
+    if not table.exists():
+        return None
+    df = pd.read_csv(table)
+    df = df[(df["status"] == "done") & df["r_U"].notna()].reset_index(drop=True)
+    return df if len(df) else None
+
+
+def width_series(df):
+    """The width series: reference wall friction, the 11 d fill, 10 d periodic length."""
+    keep = np.isclose(df["scene.walls.friction"], REFERENCE_WALL_FRICTION) & np.isclose(
+        df["scene.channel.fill_height"], 11.0) & np.isclose(df["scene.channel.length"], 10.0)
+    return df[keep].sort_values("scene.channel.width").reset_index(drop=True)
+
+
+def fits(df, target: float = TARGET_WIDTH_OVER_D) -> dict:
+    ws = width_series(df)
+    out = {}
+    for r in ("r_h", "r_U", "r_C"):
+        se = ws[f"{r}_stderr"].to_numpy(float) if f"{r}_stderr" in ws else None
+        out[r] = ratio_law.fit_ratio(ws[r].to_numpy(float), se, ws["scene.channel.width"].to_numpy(float),
+                                     target_width_over_d=target)
+    return out
+
+
+def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=None) -> list[str]:
+    """Markdown (and figures) of the reference comparison; a short note when nothing is shipped."""
+    md = ["## Wall ratios at the thesis's channel: the shipped reference campaign", ""]
+    df = load(data_dir)
+    if df is None:
+        return md + ["No job of the reference campaign (`campaigns/reference-width.toml`) is shipped yet in "
+                     f"`{_rel(Path(data_dir), ROOT)}`; its state is in the issue notes.", ""]
+    prov = Path(data_dir) / "PROVENANCE.md"
+    md += [f"Shipped data, not recomputed here: {len(df)} finished jobs in `{_rel(Path(data_dir), ROOT)}` "
+           f"(provenance: `{_rel(prov, ROOT)}`).", ""]
+    f = fits(df)
+    md += ["| quantity | thesis (10 cm, 133 d) | reference campaign at 133 d | 95 % interval | W -> infinity | "
+           "difference |", "|---|---|---|---|---|---|"]
+    for r in ("r_h", "r_U", "r_C"):
+        fit = f[r]
+        if not fit["converged"]:
+            md.append(f"| {r} | {THESIS[r]} | not fitted: {fit['reason']} | | | |")
+            continue
+        at, ri = fit["at_target"], fit["r_inf"]
+        diff = at["value"] - THESIS[r]
+        md.append(f"| {r} | {THESIS[r]} | {at['value']:.3g} +- {at['stderr']:.2g} | "
+                  f"[{at['confidence_interval'][0]:.3g}, {at['confidence_interval'][1]:.3g}] | "
+                  f"{ri['value']:.3g} | {diff:+.2g} ({diff / THESIS[r]:+.0%}) |")
+    wide = width_series(df).iloc[-1]
+    for key, label in (("L_v", "velocity"), ("L_c", "concentration")):
+        if key in df:
+            val = wide.get(key)
+            d = wide["scene.particles.diameter"]
+            shown = "no plateau" if val is None or not np.isfinite(val) else f"{val / d:.3g} d"
+            md.append(f"| wall influence ({label}) | about {THESIS[key]:.0f} d | {shown} at "
+                      f"{wide['scene.channel.width']:.0f} d | | | |")
+    md.append("")
+    md += _sensitivity(df)
+    if campaign_widths is not None and len(campaign_widths):
+        widest = float(np.max(campaign_widths))
+        md += [f"This report's own campaign reaches {widest:.0f} d: {TARGET_WIDTH_OVER_D / widest:.1f} times narrower "
+               "than the target channel; its ratios at 133 d are extrapolations, the reference campaign's are "
+               "measurements.", ""]
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    png = _plot(df, f, fig_dir / "reference_ratios.png")
+    md += [f"![reference ratios]({_rel(png, out)})", ""]
+    return md
+
+
+def _sensitivity(df) -> list[str]:
+    """The 40 d series: ratios against settled depth and against wall friction."""
+    at40 = df[np.isclose(df["scene.channel.width"], 40.0) & np.isclose(df["scene.channel.length"], 10.0)]
+    if len(at40) < 2:
+        return []
+    md = ["Sensitivity at W = 40 d (the depth and wall-friction series):", "",
+          "| settled depth (d) | wall friction | h/d | Fr | r_h | r_U | r_C |", "|---|---|---|---|---|---|---|"]
+    for _, row in at40.sort_values(["scene.walls.friction", "scene.channel.fill_height"]).iterrows():
+        d = row["scene.particles.diameter"]
+        md.append(f"| {row['scene.channel.fill_height']:.0f} | {row['scene.walls.friction']:.2f} | "
+                  f"{row['h_mean'] / d:.3g} | {row['Fr']:.3g} | " + " | ".join(
+                      f"{row[r]:.3g} +- {row[f'{r}_stderr']:.2g}" for r in ("r_h", "r_U", "r_C")) + " |")
+    return md + [""]
+
+
+def _plot(df, f: dict, path: Path) -> Path:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8))
+    ws = width_series(df)
+    w = ws["scene.channel.width"].to_numpy(float)
+    for ax, r in zip(axes, ("r_h", "r_U", "r_C")):
+        ax.errorbar(w, ws[r], yerr=ws.get(f"{r}_stderr"), fmt="o", label="reference campaign")
+        fit = f[r]
+        if fit["converged"]:
+            xs = np.geomspace(w.min() / 1.2, TARGET_WIDTH_OVER_D * 3, 200)
+            lo, hi = ratio_law.confidence_band(fit, xs)
+            ax.plot(xs, ratio_law.predict(fit, xs), "--", color="C2", label="saturating law")
+            ax.fill_between(xs, lo, hi, color="C2", alpha=0.2)
+        ax.plot([TARGET_WIDTH_OVER_D], [THESIS[r]], "*", color="C3", ms=10, label="thesis, 10 cm")
+        ax.set_xscale("log")
+        ax.set(xlabel="width / d", ylabel=r)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_and_close(fig, path)
+
+
+def _rel(p: Path, base: Path) -> str:
+    try:
+        return str(Path(p).resolve().relative_to(Path(base).resolve()))
+    except ValueError:
+        return str(p)
