@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from workflows import reference
 from workflows.calibration_figures import fmt, plot_calibration, pyplot, save_and_close
 from granflow_io import write_text
 
@@ -86,6 +87,10 @@ def write_report(folder, out=None) -> Path:
     closure_path = next((p for p in (folder / "closure.json", (camp or folder) / "closure.json") if p.exists()), None)
     if closure_path is not None:
         md += _closure_section(closure_path, fig_dir, out)
+    # The shipped reference campaign (data/reference-width), labelled as shipped data.
+    widths = (json.loads(closure_path.read_text()).get("fit_quality", {}).get("data", {}).get("width_over_d")
+              if closure_path is not None else None)
+    md += reference.section(fig_dir, out, campaign_widths=widths)
     cont = folder / "continuum"
     if cont.is_dir():
         md += _continuum_section(cont, fig_dir, out)
@@ -195,15 +200,25 @@ def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
            f"Target: width {rt['target']['width_m'] * 100:.3g} cm = {rt['target']['width_over_d']:.0f} d, "
            f"h/d = {rt['target']['h_over_d']:.3g}; campaign sampled width/d {rt['sampled']['width_over_d']} and "
            f"h/d {[round(x, 2) for x in rt['sampled']['h_over_d']]} (terms fitted: {rt['terms'] or 'none'}).", "",
-           "| ratio | campaign mean (min-max) | at target | stderr | note |", "|---|---|---|---|---|"]
+           "Law: " + rt.get("law", "") + ".", "",
+           "| ratio | campaign mean (min-max) | at target | 95 % confidence | 95 % prediction | W -> infinity | note |",
+           "|---|---|---|---|---|---|---|"]
     for r in ("r_h", "r_U", "r_C"):
         m, ex = rt[r]["mean"], rt[r]["extrapolation"]
-        val = "" if ex["value"] is None else f"{ex['value']:.3g}"
-        se = "" if ex.get("stderr") is None else f"{ex['stderr']:.2g}"
-        md.append(f"| {r} | {m['mean']:.3g} ({m['min']:.3g}-{m['max']:.3g}) | {val} | {se} | {ex['note']} |")
+        val = "" if ex["value"] is None else f"{ex['value']:.3g} +- {ex['stderr']:.2g}"
+        ci = _interval(ex.get("confidence_interval"))
+        pi = _interval(ex.get("prediction_interval"))
+        ri = rt[r].get("r_inf")
+        inf = "" if not ri else f"{ri['value']:.3g} {_interval(ri['confidence_interval'])}"
+        md.append(f"| {r} | {m['mean']:.3g} ({m['min']:.3g}-{m['max']:.3g}) | {val} | {ci} | {pi} | {inf} | "
+                  f"{ex['note']} |")
     md += ["", "The thesis's 10 cm channel gave about 1.35, 1.45 and 1.15: scaled runs are only useful with the "
            "distance of their ratios from the full-size ones, which the table states.", ""]
     return md
+
+
+def _interval(iv) -> str:
+    return "" if not iv else f"[{iv[0]:.3g}, {iv[1]:.3g}]"
 
 
 DEPOSIT_ROWS = (("at_rest_from_s", "at rest from (s)", "{}"), ("deposit_slope_deg", "deposit surface slope (deg)", "{:.3g}"),
