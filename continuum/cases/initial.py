@@ -194,5 +194,18 @@ def gr_uniform(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
     return _gr_finish(x, h0, u0, zb, None, params, "initial")
 
 
+def gr_sine(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
+    """A flow at speed U on a flat bed z_b = 0 whose depth is h (1 + amplitude sin(2 pi x / length)):
+    smooth, periodic over `length` (a convergence test of the frictional flow)."""
+    h0 = _number(table, "h", 0.05)
+    u0 = _number(table, "U", 0.5)
+    amp = _number(table, "amplitude", 0.05)
+    length = _number(table, "length", 1.0)
+    if not 0.0 <= amp < 1.0:
+        raise CaseError(f"initial.amplitude = {amp!r} is outside the allowed range [0, 1)")
+    h = h0 * (1.0 + amp * np.sin(2.0 * np.pi * x / length))
+    return _gr_finish(x, h, u0, 0.0, None, params, "initial")
+
+
 INITIAL_KINDS["granular"] = {"riemann": gr_riemann, "dam_break": gr_dam_break, "pile": gr_pile,
-                             "uniform": gr_uniform}
+                             "uniform": gr_uniform, "sine": gr_sine}

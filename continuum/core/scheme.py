@@ -222,7 +222,10 @@ def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_fl
             qn = (q0[0] - r * (dp_prev[0] + dm[0]),
                   q0[1] - r * (dp_prev[1] + dm[1]),
                   q0[2] - r * (dp_prev[2] + dm[2]))
-        qn, lost = mt.source_step(model, qn, p, dt)
+        # the stiff source at second order in time: friction from the cell at t + dt/2
+        # (the mean of its predicted faces), see the model's source_step
+        q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
+        qn, lost = mt.source_step(model, qn, q0, q_half, p, dt, second)
         removed += lost
         _store(q_new, i, qn)
         if bad < 0:

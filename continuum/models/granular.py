@@ -61,7 +61,8 @@ P_KAPPA = 10       # d / (E1 sqrt g)
 P_RELATION = 11    # concentration closure code (0: dilatancy)
 P_WEPS = 12        # C h below which a layer counts as empty (half the resting layer's) [m]
 P_ZRIGID = 13      # elevation of the non-erodible base [m] (-1e30: none)
-N_PARAMS = 14
+P_SINPHI_S = 14    # sin of the static (start) friction angle: decides whether resting material moves
+N_PARAMS = 15
 
 # regimes of the depth recovery
 REST = 0           # h clamped to h_r (includes Q3 = 0)

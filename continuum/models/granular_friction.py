@@ -15,6 +15,7 @@ from continuum.models.granular import (
     P_HREST,
     P_KAPPA,
     P_SINPHI,
+    P_SINPHI_S,
     P_WEPS,
     _depth_cap,
     _recover,
@@ -22,7 +23,7 @@ from continuum.models.granular import (
 
 
 @nb.njit(cache=True)
-def _friction(q, p, dt):
+def _friction(q, p, dt, sin_phi):
     """|Q3| after the Coulomb friction over dt, by backward Euler: x + dt g sin(phi) W(x) = |Q3|.
 
     W(x) is the C h of the state with |Q3| = x (M and Q2 fixed); it grows with x,
@@ -34,7 +35,7 @@ def _friction(q, p, dt):
     h_r = p[P_HREST]
     h_cap, _ = _depth_cap(q, p)
     kappa = p[P_KAPPA]
-    c = dt * p[P_G] * p[P_SINPHI]
+    c = dt * p[P_G] * sin_phi
     qs = abs(q[2])
     m = cs * q[1] - q[0]
     mp = max(m, 0.0)
@@ -68,24 +69,42 @@ def _friction(q, p, dt):
 
 
 @nb.njit(cache=True)
+def _rest_weight(q, p):
+    """C h of the state q brought to rest (its resting layer): what the Coulomb test weighs."""
+    cs = p[P_CSTAR]
+    return max(cs * p[P_HREST] - max(cs * q[1] - q[0], 0.0), 0.0)
+
+
+@nb.njit(cache=True)
 def predictor_source(q_before, q_after, p, dt):
     """Friction over dt on a second-order face state, in the Hancock predictor.
 
-    The predictor moves a face from q_before to q_after by the cell's own jump. The
-    friction of the face's layer (explicit, g W sin(phi) dt) may cancel the part of that
-    change that speeds the layer up, and no more: so a friction-held flow (a uniform flow
-    on the friction slope, a pile below its friction angle) is held in the predictor too,
-    while a face that was already moving keeps its momentum for the corrector, whose
-    implicit friction (``source_step``) decides whether it stops. (Applying the full
-    friction to the face instead would weigh a just-pushed face against the column the
-    closure would mobilise and freeze a collapse at its first step.)
+    The predictor moves a face from q_before to q_after by the cell's own jump; the
+    friction of the face's layer before the jump (explicit, g W sin(phi) dt) then acts:
+    - a face moving on in its direction that the friction does not stop within dt
+      (a smooth flow) gets the whole friction: the face state is then first-order
+      accurate at t + dt/2, which the corrector needs for second order in time;
+    - otherwise the friction may cancel the part of the change that speeds the face up,
+      and no more (a face at rest is weighed against the static angle): a friction-held
+      flow (a uniform flow on the friction slope, a pile below its start angle) is held,
+      while a face that the friction would stop keeps its momentum for the corrector,
+      whose implicit friction (``source_step_split``) decides whether the cell stops.
+      (Stopping such faces in the predictor weighed a just-pushed face against the column
+      the closure would mobilise and froze the dam break at its first step.)
     """
     m0 = q_before[2]
     m1 = q_after[2]
-    if m1 == 0.0 or (m1 * m0 >= 0.0 and abs(m1) <= abs(m0)):
+    if m1 == 0.0:
         return q_after
     h, w, regime = _recover(q_before, p)
-    brake = dt * p[P_G] * p[P_SINPHI] * w
+    c = dt * p[P_G]
+    brake = c * p[P_SINPHI] * w
+    if m0 * m1 > 0.0 and brake < abs(m1):
+        return (q_after[0], q_after[1], m1 - brake if m1 > 0.0 else m1 + brake)
+    if m1 * m0 >= 0.0 and abs(m1) <= abs(m0):
+        return q_after
+    if m0 == 0.0:
+        brake = c * p[P_SINPHI_S] * w
     if m0 * m1 >= 0.0:
         push = abs(m1) - abs(m0)           # speeding up in the direction it already moved
     else:
@@ -96,11 +115,25 @@ def predictor_source(q_before, q_after, p, dt):
 
 @nb.njit(cache=True)
 def source_step(q, p, dt):
-    """Coulomb bed friction over dt, then deposition/dilation: (new state, mixture volume removed).
+    """First-order source step of a state q that was moving: see ``source_step_split``."""
+    return source_step_split(q, (q[0], q[1], 1.0), q, p, dt, False)
 
-    Friction: dQ3/dt = -g W sin(phi) sign(U), by backward Euler (``_friction``):
-    it can stop the flow, never reverse it, and holds a layer whose driving force
-    is below its friction exactly at rest.
+
+@nb.njit(cache=True)
+def source_step_split(q, q_old, q_half, p, dt, second):
+    """Coulomb bed friction over dt after the hyperbolic update q, then deposition/dilation:
+    (new state, mixture volume removed).
+
+    Static and dynamic friction: a cell that was at rest (q_old's momentum 0) starts only
+    if the step's impulse exceeds the static friction dt g sin(phi_s) W_rest of its
+    resting layer; once moving, the dynamic friction dQ3/dt = -g W sin(phi) sign(U) acts.
+    First order: backward Euler (``_friction``). Second order (``second``): the explicit
+    midpoint rule, W from q_half (the cell at t + dt/2, the mean of its predicted faces),
+    with a stopping projection (friction brings |Q3| to 0 at most, never reverses it):
+    second order in time where the flow is smooth. Where q_half and q are in different
+    recovery regimes or directions (a layer starting, stopping, reaching the rigid base:
+    W jumps with the momentum there, e.g. from a resting layer to a deep column) the
+    backward Euler step is used instead, so friction is weighed against the layer it acts on.
 
     Deposition: a cell at rest (Q3 = 0 after friction) or whose layer holds no
     solids (C h = 0) arrests into the resting layer: its excess mixture volume
@@ -112,7 +145,19 @@ def source_step(q, p, dt):
     q2 = q[1]
     q3 = q[2]
     if q3 != 0.0:
-        x = _friction(q, p, dt)
+        if q_old[2] == 0.0 and abs(q3) <= dt * p[P_G] * p[P_SINPHI_S] * _rest_weight(q, p):
+            x = 0.0
+        else:
+            x = -1.0
+            if second and q_half[2] * q3 > 0.0:
+                h_half, w_half, regime_half = _recover(q_half, p)
+                h, w, regime = _recover(q, p)
+                if regime_half == regime:
+                    x = max(abs(q3) - dt * p[P_G] * p[P_SINPHI] * w_half, 0.0)
+            if x < 0.0:
+                # first order, or the layer changes regime within the step (starts, stops,
+                # reaches the rigid base): W depends on the momentum there, implicitly
+                x = _friction(q, p, dt, p[P_SINPHI])
         q3 = x if q3 > 0.0 else -x
         h, w, regime = _recover((q1, q2, q3), p)
         if w < p[P_WEPS]:

@@ -13,7 +13,7 @@ abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength
 bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
 strength) for at most one linearly degenerate field across an interface (HLLEM);
 dissipation_jump(ql, qr, p); to_reconstruction(q, p) / from_reconstruction(w, p);
-admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
+admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, q_old, q_half, p, dt, second) -> (q_new, volume removed);
 predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
 jacobian(q, p, a) fills a 3x3 array (off the hot path).
 """
@@ -179,10 +179,11 @@ def face_admissible(model, qf, q0, p):
 
 
 @nb.njit(cache=True)
-def source_step(model, q, p, dt):
-    """Pointwise source update over dt: (new state, mixture volume removed by deposition)."""
+def source_step(model, q, q_old, q_half, p, dt, second):
+    """Pointwise source update over dt of the hyperbolic update q of the cell q_old, whose
+    state at t + dt/2 is q_half (second order): (new state, mixture volume removed)."""
     if model == SHALLOW_WATER:
         return sw.source_step(q, p, dt)
     if model == GRANULAR:
-        return gf.source_step(q, p, dt)
+        return gf.source_step_split(q, q_old, q_half, p, dt, second)
     return q, 0.0

@@ -96,6 +96,7 @@ GRANULAR_DEFAULTS = {
     "rest_dilation": 1e-6,    # eps_r: the resting layer's concentration is C* (1 - eps_r): compact
     "max_flow_depth": 10.0,   # m, a safety bound on the flowing depth (not reached in the shipped cases)
     "rigid_base": -1e30,      # m, elevation of the non-erodible base (horizontal); -1e30: none
+    "phi_start": 0.0,         # deg, static (start) friction angle >= the closure's phi; 0: equal to phi
 }
 
 
@@ -110,6 +111,7 @@ def _gr_params(values: Mapping[str, float]) -> np.ndarray:
     p[gr.P_ALPHA] = values["alpha_cu"]
     p[gr.P_BETA] = values["beta_cu"]
     p[gr.P_SINPHI] = np.sin(np.radians(values["phi"]))
+    p[gr.P_SINPHI_S] = np.sin(np.radians(max(values.get("phi_start", 0.0), values["phi"])))
     p[gr.P_D] = values["d"]
     h_r = values["rest_layer"] * values["d"]
     p[gr.P_HREST] = h_r
@@ -130,6 +132,10 @@ def _gr_check_params(values: Mapping[str, float]) -> None:
         raise CaseError(f"parameters.rest_dilation = {values['rest_dilation']!r} is outside the allowed range (0, 1)")
     if not np.isfinite(values["rigid_base"]):
         raise CaseError(f"parameters.rigid_base = {values['rigid_base']!r} m must be a finite elevation")
+    phi_s = values.get("phi_start", 0.0)
+    if phi_s != 0.0 and not values["phi"] <= phi_s < 90.0:
+        raise CaseError(f"parameters.phi_start = {phi_s!r} deg must lie in [phi, 90) with phi = "
+                        f"{values['phi']!r} deg (the closure's dynamic angle), or be 0 (= phi)")
     h_r = values["rest_layer"] * values["d"]
     if not values["max_flow_depth"] > h_r:
         raise CaseError(f"parameters.max_flow_depth = {values['max_flow_depth']!r} m must exceed the resting "

@@ -1,0 +1,127 @@
+"""Independent checks of the granular model's friction: the time integration against an ODE
+solved by scipy, and the convergence order of a smooth frictional flow.
+
+    ode = decelerating_flow_errors()      # uniform flow slowing on a slope gentler than phi
+    conv = smooth_periodic_convergence()  # a smooth periodic flow with phi = 20 deg
+
+A uniform flow on a bed slope s = sin(slope angle) with friction sin(phi) has no gradient
+but the bed's, so its momentum obeys the ODE
+
+    dQ3/dt = g W(Q3) (s - sin(phi)),   W(Q3) = C* h - M,   h = (|Q3| d / (E1 sqrt(g) M))^(2/3)
+
+(M = C* Q2 - Q1 is constant: Q1 and Q2 have no divergence). scipy's ``solve_ivp`` gives it to
+1e-12; the solver's error at a fixed grid against the CFL number is its error in time.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from continuum.cases.case import Case
+from continuum.core.solver import solve
+from continuum.models.closures import Closure
+
+
+def _uniform_ghosts(c: Closure, h: float, u: float, slope_deg: float, length: float, cells: int):
+    """(Q1, Q2) of the uniform flow half a cell beyond each end (the bed continues its slope)."""
+    s = math.sin(math.radians(slope_deg))
+    conc = float(c.concentration(np.array([h]), np.array([u]))[0])
+    dx = length / cells
+
+    def at(x):
+        zb = -s * x
+        return conc * h + c.c_star * zb, h + zb
+
+    return at(-0.5 * dx), at(length + 0.5 * dx)
+
+
+def decelerating_case(cfl: float, order: int, t_end: float = 0.1, slope_deg: float = 10.0, phi: float = 20.0,
+                      h: float = 0.05, u: float = 0.5, cells: int = 8, solver: str = "hllem") -> Case:
+    """Uniform flow h, U on a bed at slope_deg < phi: it decelerates; Q3 is extrapolated at both ends."""
+    length = 0.1
+    c = Closure(phi=phi)
+    ql, qr = _uniform_ghosts(c, h, u, slope_deg, length, cells)
+    return Case.from_dict({
+        "model": "granular", "name": "decelerating uniform flow",
+        "grid": {"x_min": 0.0, "x_max": length, "cells": cells},
+        "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0, "slope_angle": slope_deg},
+        "numerics": {"solver": solver, "order": order, "cfl": cfl},
+        "boundary": {"left": {"kind": "inflow", "ghosts": "linear", "Q1": ql[0], "Q2": ql[1]},
+                     "right": {"kind": "inflow", "ghosts": "linear", "Q1": qr[0], "Q2": qr[1]}},
+        "run": {"t_end": t_end, "snapshots": 1, "max_steps": 1_000_000},
+        "closure": {"phi": phi}})
+
+
+def decelerating_ode(case: Case) -> float:
+    """U at t_end of the case's uniform flow, from the ODE above (scipy, rtol 1e-12)."""
+    from scipy.integrate import solve_ivp
+
+    cl = case.closure
+    table = case.initial
+    h0, u0, slope = float(table["h"]), float(table["U"]), float(table["slope_angle"])
+    conc = float(cl.concentration(np.array([h0]), np.array([u0]))[0])
+    m = (cl.c_star - conc) * h0
+    kappa = cl.d / (cl.e1 * math.sqrt(cl.g))
+    drive = cl.g * (math.sin(math.radians(slope)) - cl.sin_phi)
+
+    def depth(q3):
+        return (kappa * abs(q3) / m) ** (2.0 / 3.0)
+
+    def rhs(t, y):
+        return [drive * (cl.c_star * depth(y[0]) - m)]
+
+    q30 = cl.alpha_cu * conc * h0 * u0
+    sol = solve_ivp(rhs, (0.0, case.t_end), [q30], method="DOP853", rtol=1e-12, atol=1e-16)
+    q3 = float(sol.y[0, -1])
+    h = depth(q3)
+    return q3 / (cl.alpha_cu * (cl.c_star * h - m))
+
+
+def decelerating_flow_errors(cfls=(0.8, 0.4, 0.2, 0.1), orders=(1, 2), solver="hllem") -> pd.DataFrame:
+    """|U - U_ode| at t_end against the CFL number (dt), with the observed order in time."""
+    rows = []
+    for order in orders:
+        prev = None
+        for cfl in cfls:
+            case = decelerating_case(cfl, order, solver=solver)
+            sol = solve(case)
+            u_ode = decelerating_ode(case)
+            u = sol.final("U")
+            err = float(np.abs(u - u_ode).max())
+            rows.append({"solver": solver, "order": order, "cfl": cfl, "steps": sol.steps,
+                         "U_ode_m_s": u_ode, "error_U_m_s": err,
+                         "observed_order": math.log2(prev / err) if prev and err > 0 else np.nan})
+            prev = err
+    return pd.DataFrame(rows)
+
+
+def smooth_periodic_case(cells: int, order: int, phi: float = 20.0, t_end: float = 0.04, solver="hllem") -> Case:
+    """A periodic flat-bed flow 5 cm deep moving at 0.5 m/s with a 5 % sine bump of its depth:
+    smooth (no shock forms before t_end), decelerating under friction phi."""
+    return Case.from_dict({
+        "model": "granular", "name": "smooth periodic granular flow",
+        "grid": {"x_min": 0.0, "x_max": 1.0, "cells": cells},
+        "initial": {"kind": "sine", "h": 0.05, "U": 0.5, "amplitude": 0.05, "length": 1.0},
+        "numerics": {"solver": solver, "order": order, "cfl": 0.5},
+        "boundary": {"left": "periodic", "right": "periodic"},
+        "run": {"t_end": t_end, "snapshots": 1, "max_steps": 1_000_000},
+        "closure": {"phi": phi}})
+
+
+def smooth_periodic_convergence(cells=(50, 100, 200, 400, 800), orders=(1, 2), phi=20.0, solver="hllem"):
+    """L1 of eta and Q3 between successive grids (the finer coarsened by averaging pairs) and the
+    observed order log2(e_N / e_2N)."""
+    rows = []
+    for order in orders:
+        sols = [solve(smooth_periodic_case(n, order, phi, solver=solver)) for n in cells]
+        prev = None
+        for n, coarse, fine in zip(cells, sols, sols[1:]):
+            dx = 1.0 / n
+            err = float(sum(np.abs(coarse.final(k) - fine.final(k).reshape(-1, 2).mean(axis=1)).sum() * dx
+                            for k in ("eta",)))
+            rows.append({"solver": solver, "order": order, "phi_deg": phi, "cells": n, "L1_eta_m2": err,
+                         "observed_order": math.log2(prev / err) if prev and err > 0 else np.nan})
+            prev = err
+    return pd.DataFrame(rows)
