@@ -64,6 +64,10 @@ P_ZRIGID = 13      # elevation of the non-erodible base [m] (-1e30: none)
 P_SINPHI_S = 14    # sin of the static (start) friction angle: decides whether resting material moves
 N_PARAMS = 15
 
+# A cell slower than this counts as at rest for the reconstruction (it is not reconstructed,
+# see face_admissible): the speed below which docs/granular-model.md calls a deposit at rest.
+CREEP_SPEED = 1e-6   # m/s
+
 # regimes of the depth recovery
 REST = 0           # h clamped to h_r (includes Q3 = 0)
 FREE = 1           # h from the closure
@@ -229,12 +233,22 @@ def face_admissible(qf, q0, p):
     no faster than the cell's own speed plus its gravity-wave speed. The reconstruction is
     linear in (eta, M, Q3), but U = Q3 / (alpha C h) is not: where the face's layer is
     nearly empty (C h -> 0) a bounded Q3 gives an unbounded U, and such a face would feed
-    the Riemann solvers speeds the cell never had."""
-    if not admissible(qf, p):
+    the Riemann solvers speeds the cell never had.
+
+    A cell at rest (Q3 = 0, or creeping slower than CREEP_SPEED) is not reconstructed
+    (piecewise constant): its Coulomb test
+    then weighs exactly its own surface slope. A limited linear reconstruction spreads a
+    kink of the surface over the neighbours (the first flank cell next to a flat top
+    receives 1.25 times its own jump), which started piles 5 to 10 % below their static
+    angle creeping at second order; a creeping cell reconstructed next to a resting one
+    pushed it over its threshold in bursts (a failed pile then crept for seconds)."""
+    if q0[2] == 0.0 or not admissible(qf, p):
         return False
     h0, w0, r0 = _recover(q0, p)
-    hf, wf, rf = _recover(qf, p)
     a = p[P_ALPHA]
     u0 = abs(q0[2]) * _inv_w(w0, p[P_WEPS]) / a
+    if u0 < CREEP_SPEED:
+        return False
+    hf, wf, rf = _recover(qf, p)
     uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / a
     return uf <= 2.0 * u0 + math.sqrt(p[P_G] * max(h0, hf))

@@ -132,8 +132,11 @@ def source_step_split(q, q_old, q_half, p, dt, second):
     with a stopping projection (friction brings |Q3| to 0 at most, never reverses it):
     second order in time where the flow is smooth. Where q_half and q are in different
     recovery regimes or directions (a layer starting, stopping, reaching the rigid base:
-    W jumps with the momentum there, e.g. from a resting layer to a deep column) the
-    backward Euler step is used instead, so friction is weighed against the layer it acts on.
+    W jumps with the momentum there, e.g. from a resting layer to a deep column), or where
+    the friction would take more than half the momentum in one step (stiff: a creeping
+    compact column, whose explicit friction oscillated for a second in the failed pile),
+    the backward Euler step is used instead, so friction is weighed against the layer it
+    acts on and the flow stops where it should.
 
     Deposition: a cell at rest (Q3 = 0 after friction) or whose layer holds no
     solids (C h = 0) arrests into the resting layer: its excess mixture volume
@@ -152,8 +155,9 @@ def source_step_split(q, q_old, q_half, p, dt, second):
             if second and q_half[2] * q3 > 0.0:
                 h_half, w_half, regime_half = _recover(q_half, p)
                 h, w, regime = _recover(q, p)
-                if regime_half == regime:
-                    x = max(abs(q3) - dt * p[P_G] * p[P_SINPHI] * w_half, 0.0)
+                brake = dt * p[P_G] * p[P_SINPHI] * w_half
+                if regime_half == regime and brake < 0.5 * abs(q3):
+                    x = abs(q3) - brake
             if x < 0.0:
                 # first order, or the layer changes regime within the step (starts, stops,
                 # reaches the rigid base): W depends on the momentum there, implicitly

@@ -21,37 +21,37 @@ import pandas as pd
 
 from continuum.cases.case import Case
 from continuum.core.solver import solve
-from continuum.models.closures import Closure
 
 
-def _uniform_ghosts(c: Closure, h: float, u: float, slope_deg: float, length: float, cells: int):
-    """(Q1, Q2) of the uniform flow half a cell beyond each end (the bed continues its slope)."""
-    s = math.sin(math.radians(slope_deg))
-    conc = float(c.concentration(np.array([h]), np.array([u]))[0])
-    dx = length / cells
+def with_uniform_ghosts(case: Case) -> Case:
+    """The case with inflow boundaries that prescribe (Q1, Q2) of its own initial state half a cell
+    beyond each end (the bed continues its slope; ghosts = "linear") and extrapolate Q3."""
+    from continuum.cases.initial import INITIAL_KINDS
 
-    def at(x):
-        zb = -s * x
-        return conc * h + c.c_star * zb, h + zb
-
-    return at(-0.5 * dx), at(length + 0.5 * dx)
+    dx = case.grid.dx
+    x = np.array([case.grid.x_min - 0.5 * dx, case.grid.x_max + 0.5 * dx])
+    values = case.parameter_values
+    prim = INITIAL_KINDS["granular"][case.initial["kind"]](x, case.initial, values)
+    q = case.spec.to_conserved(prim, case.spec.param_vector(values))
+    bc = {side: {"kind": "inflow", "ghosts": "linear", "Q1": float(q[i, 0]), "Q2": float(q[i, 1])}
+          for i, side in enumerate(("left", "right"))}
+    return Case.from_dict({**case.source, "boundary": bc})
 
 
 def decelerating_case(cfl: float, order: int, t_end: float = 0.1, slope_deg: float = 10.0, phi: float = 20.0,
-                      h: float = 0.05, u: float = 0.5, cells: int = 8, solver: str = "hllem") -> Case:
-    """Uniform flow h, U on a bed at slope_deg < phi: it decelerates; Q3 is extrapolated at both ends."""
+                      h: float = 0.05, u: float = 0.5, cells: int = 8, solver: str = "hllem",
+                      phi_start: float = 0.0) -> Case:
+    """Uniform flow h, U on a bed at slope_deg (< phi: it decelerates), Q3 extrapolated at both ends;
+    U = 0: the material at rest on that bed."""
     length = 0.1
-    c = Closure(phi=phi)
-    ql, qr = _uniform_ghosts(c, h, u, slope_deg, length, cells)
-    return Case.from_dict({
+    return with_uniform_ghosts(Case.from_dict({
         "model": "granular", "name": "decelerating uniform flow",
         "grid": {"x_min": 0.0, "x_max": length, "cells": cells},
         "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0, "slope_angle": slope_deg},
         "numerics": {"solver": solver, "order": order, "cfl": cfl},
-        "boundary": {"left": {"kind": "inflow", "ghosts": "linear", "Q1": ql[0], "Q2": ql[1]},
-                     "right": {"kind": "inflow", "ghosts": "linear", "Q1": qr[0], "Q2": qr[1]}},
+        "boundary": {"left": "transmissive", "right": "transmissive"},
         "run": {"t_end": t_end, "snapshots": 1, "max_steps": 1_000_000},
-        "closure": {"phi": phi}})
+        "parameters": {"phi_start": phi_start}, "closure": {"phi": phi}}))
 
 
 def decelerating_ode(case: Case) -> float:

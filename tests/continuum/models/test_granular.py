@@ -273,11 +273,15 @@ def test_pile_above_the_friction_angle_fails_and_stops_below_it(solver, order):
     assert dep["at_rest_from_s"] is not None               # and the material stops
     assert 0.3 < dep["deposit_slope_over_friction"] < 1.0
     assert dep["solid_mass_relative_error"] < 1e-12
-    local = np.degrees(np.arctan(np.abs(np.diff(sol.final("eta"))) / (sol.x[1] - sol.x[0])))
-    # no part of the deposit steeper than phi; Osher at first order leaves one 28 deg kink near
-    # the summit, on a cell creeping at 2e-9 m/s whose mobilised layer's friction holds it
-    # (docs/granular-model.md, left open)
-    assert local.max() < (30.0 if (solver, order) == ("osher", 1) else 20.0)
+    eta, dx = sol.final("eta"), sol.x[1] - sol.x[0]
+    # Coulomb at rest: no resting cell of the deposit is pushed by more than its friction, i.e.
+    # its centred surface slope (what the scheme weighs) is at most sin(phi). Osher at first order
+    # leaves one 28 deg kink near the summit, on a cell creeping at 2e-9 m/s whose mobilised
+    # layer's friction holds it (docs/granular-model.md, left open)
+    centred = np.abs(eta[2:] - eta[:-2]) / (2 * dx)
+    at_rest = sol.final("U")[1:-1] == 0.0
+    limit = math.sin(math.radians(20.0)) * (1.1 if (solver, order) == ("osher", 1) else 1.0 + 1e-9)
+    assert centred[at_rest].max() <= limit
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

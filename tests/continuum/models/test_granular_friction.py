@@ -1,0 +1,88 @@
+"""Static and dynamic friction, and the friction's time integration, against answers from
+outside the code: the Coulomb yield test on a pile, the ODE of a uniform flow (scipy)."""
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from continuum.cases.case import Case
+from continuum.core.riemann import SOLVERS
+from continuum.core.solver import solve
+from continuum.verification.granular_friction import (
+    decelerating_case,
+    decelerating_flow_errors,
+    decelerating_ode,
+    smooth_periodic_convergence,
+)
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def _pile(solver, order, flank=22.0, phi_start=25.0):
+    case = Case.from_toml(ROOT / "cases" / "granular_pile_between_angles.toml")
+    params = dict(case.parameters, phi_start=phi_start)
+    case = dataclasses.replace(case, parameters=params,
+                               initial=dict(case.initial, flank_angle=flank),
+                               numerics=dataclasses.replace(case.numerics, solver=solver, order=order))
+    return solve(case)
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("order", (1, 2))
+def test_pile_between_stop_and_start_angles_stays_exactly_at_rest(solver, order):
+    """tan 22.8 deg = 0.4204 lies between sin 20 deg = 0.342 (dynamic) and sin 25 deg = 0.4226
+    (static): the Coulomb yield test holds to within 0.5 % of its threshold."""
+    sol = _pile(solver, order, flank=22.8)
+    assert np.abs(sol.fields["U"]).max() == 0.0
+    assert np.abs(sol.fields["eta"] - sol.fields["eta"][0]).max() <= 1e-13
+
+
+@pytest.mark.parametrize("order", (1, 2))
+def test_pile_steeper_than_the_start_angle_fails(order):
+    """The same material with 23.2 deg flanks (tan 23.2 = 0.4286 > sin 25 by 1.4 %), and the 22 deg
+    pile of a material without hysteresis (phi_start = phi = 20 deg): both fail."""
+    for flank, phi_start in ((23.2, 25.0), (22.0, 0.0)):
+        sol = _pile("hllem", order, flank=flank, phi_start=phi_start)
+        assert np.abs(sol.fields["U"]).max() > 1e-2, (flank, phi_start)
+        assert sol.conservation_error["Q1"] < 1e-12
+
+
+def _between(order, u0, t_end=0.1):
+    """A uniform flow 5 cm deep on a 22 deg bed (sin 22 = 0.375, between sin 20 and sin 25)."""
+    return decelerating_case(0.4, order, t_end=t_end, slope_deg=22.0, u=u0, phi_start=25.0)
+
+
+@pytest.mark.parametrize("order", (1, 2))
+def test_flow_between_the_angles_keeps_flowing_as_the_ode_says(order):
+    """Flowing on a slope steeper than the stop angle, it accelerates: U(t) against the ODE
+    dQ3/dt = g W (sin 22 - sin 20) solved by scipy."""
+    case = _between(order, 0.5)
+    sol = solve(case)
+    u_ode = decelerating_ode(case)
+    assert u_ode > 0.5
+    np.testing.assert_allclose(sol.final("U"), u_ode, rtol=2e-3 if order == 1 else 2e-5)
+
+
+@pytest.mark.parametrize("order", (1, 2))
+def test_rest_between_the_angles_stays_at_rest(order):
+    """The same bed and material at rest (a resting layer over a bed at 22 deg): no start."""
+    case = _between(order, 0.0)
+    sol = solve(case)
+    assert np.abs(sol.fields["U"]).max() == 0.0
+    assert np.abs(sol.fields["eta"] - sol.fields["eta"][0]).max() <= 1e-15   # m, round-off
+
+
+def test_second_order_friction_matches_the_ode_at_order_two_in_dt():
+    """Uniform flow decelerating on a 10 deg bed with phi = 20 deg; CFL 0.8 to 0.1 at a fixed grid."""
+    t = decelerating_flow_errors(cfls=(0.8, 0.4, 0.2), orders=(1, 2))
+    o1 = t[t.order == 1].observed_order.dropna()
+    o2 = t[t.order == 2].observed_order.dropna()
+    assert (o1 > 0.9).all() and (o1 < 1.2).all()
+    assert (o2 > 1.9).all()
+    assert t[t.order == 2].error_U_m_s.iloc[0] < 2e-6      # m/s, at CFL 0.8 (U = 0.48 m/s)
+
+
+def test_smooth_periodic_flow_with_friction_converges_at_second_order():
+    t = smooth_periodic_convergence(cells=(50, 100, 200, 400), orders=(2,))
+    assert t.observed_order.dropna().iloc[-1] >= 1.8
