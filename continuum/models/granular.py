@@ -62,7 +62,8 @@ P_RELATION = 11    # concentration closure code (0: dilatancy)
 P_WEPS = 12        # C h below which a layer counts as empty (half the resting layer's) [m]
 P_ZRIGID = 13      # elevation of the non-erodible base [m] (-1e30: none)
 P_SINPHI_S = 14    # sin of the static (start) friction angle: decides whether resting material moves
-N_PARAMS = 15
+P_GX = 15          # g sin(theta): gravity along an inclined plane (x along it; P_G is then g cos(theta))
+N_PARAMS = 16
 
 # A cell slower than this counts as at rest for the reconstruction (it is not reconstructed,
 # see face_admissible): the speed below which docs/granular-model.md calls a deposit at rest.

@@ -12,6 +12,7 @@ from continuum.models.granular import (
     P_CREST,
     P_CSTAR,
     P_G,
+    P_GX,
     P_HREST,
     P_KAPPA,
     P_SINPHI,
@@ -92,17 +93,17 @@ def predictor_source(q_before, q_after, p, dt):
       (Stopping such faces in the predictor weighed a just-pushed face against the column
       the closure would mobilise and froze the dam break at its first step.)
     """
-    m0 = q_before[2]
-    m1 = q_after[2]
-    if m1 == 0.0:
-        return q_after
     h, w, regime = _recover(q_before, p)
+    m0 = q_before[2]
+    m1 = q_after[2] + dt * p[P_GX] * w        # gravity along an inclined plane (0 if none)
+    if m1 == 0.0:
+        return (q_after[0], q_after[1], 0.0)
     c = dt * p[P_G]
     brake = c * p[P_SINPHI] * w
     if m0 * m1 > 0.0 and brake < abs(m1):
         return (q_after[0], q_after[1], m1 - brake if m1 > 0.0 else m1 + brake)
     if m1 * m0 >= 0.0 and abs(m1) <= abs(m0):
-        return q_after
+        return (q_after[0], q_after[1], m1)
     if m0 == 0.0:
         brake = c * p[P_SINPHI_S] * w
     if m0 * m1 >= 0.0:
@@ -111,6 +112,46 @@ def predictor_source(q_before, q_after, p, dt):
         push = abs(m1)                     # set moving the other way: the whole new momentum
     cut = min(brake, push)
     return (q_after[0], q_after[1], m1 - cut if m1 > 0.0 else m1 + cut)
+
+
+@nb.njit(cache=True)
+def _plane_step(q, q_old, p, dt):
+    """Q3 after gravity along an inclined plane and the Coulomb friction over dt (backward Euler
+    on the net force, both on the same layer W(Q3)).
+
+    At rest: the layer starts only if |Q3 + dt g sin(theta) W_r| exceeds the static friction
+    dt g cos(theta) sin(phi_s) W_r of its resting layer. Moving (or started) with direction s:
+    the net acceleration a = g sin(theta) s - g cos(theta) sin(phi) per unit weight. a <= 0: the
+    friction's backward Euler with the net coefficient (it stops, never reverses). a > 0: the
+    fixed point x = |Q3| + dt a W(x), iterated from x = |Q3| (W grows with x, so the iterates
+    increase to the first fixed point): a Coulomb layer steeper than its friction fails to the
+    depth the closure mobilises, for compact material the whole column above the rigid base.
+    """
+    gn = p[P_G]
+    gx = p[P_GX]
+    q3 = q[2]
+    if q_old[2] == 0.0:
+        w_r = _rest_weight(q, p)
+        if abs(q3 + dt * gx * w_r) <= dt * gn * p[P_SINPHI_S] * w_r:
+            return 0.0
+    if q3 != 0.0:
+        s = 1.0 if q3 > 0.0 else -1.0
+    else:
+        s = 1.0 if gx > 0.0 else -1.0
+    a = gx * s - gn * p[P_SINPHI]
+    if a <= 0.0:
+        x = _friction((q[0], q[1], abs(q3)), p, dt, -a / gn)
+        return s * x if q3 != 0.0 else 0.0
+    x = abs(q3) if q3 * s >= 0.0 else 0.0
+    base = x
+    for _ in range(50):
+        h, w, regime = _recover((q[0], q[1], s * x), p)
+        x_new = base + dt * a * w
+        if abs(x_new - x) <= 1e-14 * x_new:
+            x = x_new
+            break
+        x = x_new
+    return s * x
 
 
 @nb.njit(cache=True)
@@ -123,6 +164,9 @@ def source_step(q, p, dt):
 def source_step_split(q, q_old, q_half, p, dt, second):
     """Coulomb bed friction over dt after the hyperbolic update q, then deposition/dilation:
     (new state, mixture volume removed).
+
+    On an inclined plane (``plane_angle`` theta) gravity along it, g sin(theta) W, is added
+    first (explicitly, W of q_half), so the Coulomb test weighs it with the pressure push.
 
     Static and dynamic friction: a cell that was at rest (q_old's momentum 0) starts only
     if the step's impulse exceeds the static friction dt g sin(phi_s) W_rest of its
@@ -147,22 +191,26 @@ def source_step_split(q, q_old, q_half, p, dt, second):
     q1 = q[0]
     q2 = q[1]
     q3 = q[2]
-    if q3 != 0.0:
-        if q_old[2] == 0.0 and abs(q3) <= dt * p[P_G] * p[P_SINPHI_S] * _rest_weight(q, p):
+    if p[P_GX] != 0.0:
+        q3 = _plane_step(q, q_old, p, dt)
+    elif q3 != 0.0:
+        qd = (q1, q2, q3)
+        if q_old[2] == 0.0 and abs(q3) <= dt * p[P_G] * p[P_SINPHI_S] * _rest_weight(qd, p):
             x = 0.0
         else:
             x = -1.0
             if second and q_half[2] * q3 > 0.0:
                 h_half, w_half, regime_half = _recover(q_half, p)
-                h, w, regime = _recover(q, p)
+                h, w, regime = _recover(qd, p)
                 brake = dt * p[P_G] * p[P_SINPHI] * w_half
                 if regime_half == regime and brake < 0.5 * abs(q3):
                     x = abs(q3) - brake
             if x < 0.0:
                 # first order, or the layer changes regime within the step (starts, stops,
                 # reaches the rigid base): W depends on the momentum there, implicitly
-                x = _friction(q, p, dt, p[P_SINPHI])
+                x = _friction(qd, p, dt, p[P_SINPHI])
         q3 = x if q3 > 0.0 else -x
+    if q3 != 0.0:
         h, w, regime = _recover((q1, q2, q3), p)
         if w < p[P_WEPS]:
             q3 = 0.0          # the layer holds less solids than half a resting layer: it arrests

@@ -97,6 +97,7 @@ GRANULAR_DEFAULTS = {
     "max_flow_depth": 10.0,   # m, a safety bound on the flowing depth (not reached in the shipped cases)
     "rigid_base": -1e30,      # m, elevation of the non-erodible base (horizontal); -1e30: none
     "phi_start": 0.0,         # deg, static (start) friction angle >= the closure's phi; 0: equal to phi
+    "plane_angle": 0.0,       # deg, inclination theta of the plane x runs along (0: x horizontal)
 }
 
 
@@ -105,7 +106,9 @@ def _gr_params(values: Mapping[str, float]) -> np.ndarray:
 
     p = np.zeros(gr.N_PARAMS)
     g = values["g"]
-    p[gr.P_G] = g
+    theta = np.radians(values.get("plane_angle", 0.0))
+    p[gr.P_G] = g * np.cos(theta)     # the normal gravity: pressure, waves, friction
+    p[gr.P_GX] = g * np.sin(theta)    # the driving gravity along the plane
     p[gr.P_CSTAR] = values["c_star"]
     p[gr.P_E1] = values["e1"]
     p[gr.P_ALPHA] = values["alpha_cu"]
@@ -132,6 +135,9 @@ def _gr_check_params(values: Mapping[str, float]) -> None:
         raise CaseError(f"parameters.rest_dilation = {values['rest_dilation']!r} is outside the allowed range (0, 1)")
     if not np.isfinite(values["rigid_base"]):
         raise CaseError(f"parameters.rigid_base = {values['rigid_base']!r} m must be a finite elevation")
+    theta = values.get("plane_angle", 0.0)
+    if not -60.0 < theta < 60.0:
+        raise CaseError(f"parameters.plane_angle = {theta!r} deg is outside the allowed range (-60, 60)")
     phi_s = values.get("phi_start", 0.0)
     if phi_s != 0.0 and not values["phi"] <= phi_s < 90.0:
         raise CaseError(f"parameters.phi_start = {phi_s!r} deg must lie in [phi, 90) with phi = "

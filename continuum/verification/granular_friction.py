@@ -125,3 +125,55 @@ def smooth_periodic_convergence(cells=(50, 100, 200, 400, 800), orders=(1, 2), p
                          "observed_order": math.log2(prev / err) if prev and err > 0 else np.nan})
             prev = err
     return pd.DataFrame(rows)
+
+
+# --- Mangeney, Heinrich & Roche (2000): dam break with Coulomb friction on an inclined plane ---
+
+def mangeney_exact(x: np.ndarray, t: float, h0: float, theta_deg: float, mu: float, g: float = 9.81,
+                   x0: float = 0.0):
+    """(h, u) of the dam break of depth h0 (x < x0) on a plane at theta with Coulomb friction mu:
+    the Ritter solution in the frame moving by m t^2 / 2, m = g (sin theta - mu cos theta) > 0."""
+    th = math.radians(theta_deg)
+    k = g * math.cos(th)
+    m = g * (math.sin(th) - mu * math.cos(th))
+    c0 = math.sqrt(k * h0)
+    xi = (np.asarray(x, dtype=np.float64) - x0 - 0.5 * m * t * t) / t
+    h = np.where(xi <= -c0, h0, np.where(xi >= 2 * c0, 0.0, (2 * c0 - xi) ** 2 / (9 * k)))
+    u = np.where(xi <= -c0, 0.0, np.where(xi >= 2 * c0, 0.0, 2.0 / 3.0 * (xi + c0))) + m * t
+    return h, np.where(h > 0, u, 0.0)
+
+
+def mangeney_case(cells: int = 800, order: int = 2, solver: str = "hllem") -> Case:
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    case = Case.from_toml(root / "cases" / "granular_inclined_dam_break.toml")
+    return Case.from_dict({**case.source, "grid": {**case.source["grid"], "cells": cells},
+                           "numerics": {**case.source["numerics"], "order": order, "solver": solver}})
+
+
+def mangeney_errors(cells=(200, 400, 800), orders=(1, 2), solver="hllem") -> pd.DataFrame:
+    """Relative L1 error of the flowing depth (h above the resting layer) and of the momentum
+    against the exact solution at t_end, with the observed order."""
+    rows = []
+    for order in orders:
+        prev = None
+        for n in cells:
+            case = mangeney_case(n, order, solver)
+            sol = solve(case)
+            values = case.parameter_values
+            mu = math.sin(math.radians(values["phi"]))
+            h0 = float(case.initial["eta_left"])
+            h_ex, u_ex = mangeney_exact(sol.x, case.t_end, h0, values["plane_angle"], mu, values["g"])
+            h_r = values["rest_layer"] * values["d"]
+            h = np.where(sol.final("h") > h_r * (1 + 1e-9), sol.final("h"), 0.0)
+            dx = case.grid.dx
+            err_h = float(np.abs(h - h_ex).sum() / np.abs(h_ex).sum())
+            hu = sol.final("h") * sol.final("U")
+            err_hu = float(np.abs(hu - h_ex * u_ex).sum() / np.abs(h_ex * u_ex).sum())
+            rows.append({"solver": solver, "order": order, "cells": n, "dx_m": dx,
+                         "relative_L1_h": err_h, "relative_L1_hU": err_hu,
+                         "observed_order_h": math.log2(prev / err_h) if prev else np.nan,
+                         "solid_mass_error": sol.conservation_error["Q1"]})
+            prev = err_h
+    return pd.DataFrame(rows)

@@ -86,3 +86,23 @@ def test_second_order_friction_matches_the_ode_at_order_two_in_dt():
 def test_smooth_periodic_flow_with_friction_converges_at_second_order():
     t = smooth_periodic_convergence(cells=(50, 100, 200, 400), orders=(2,))
     assert t.observed_order.dropna().iloc[-1] >= 1.8
+
+
+def test_inclined_dam_break_matches_mangeney_heinrich_roche_within_two_percent():
+    """Compact material on a rigid plane at 30 deg, mu = sin 20 deg: the exact Savage-Hutter dam
+    break of Mangeney, Heinrich & Roche (2000) at t = 0.5 s; relative L1 of h at 800 cells."""
+    from continuum.verification.granular_friction import mangeney_errors
+
+    t = mangeney_errors(cells=(800,), orders=(1, 2))
+    assert (t.relative_L1_h < 0.02).all(), t
+    assert (t.relative_L1_hU < 0.02).all(), t
+    assert (t.solid_mass_error < 1e-12).all()
+
+
+def test_plane_angle_out_of_range_is_refused():
+    from continuum.errors import CaseError
+    from continuum.verification.granular_friction import mangeney_case
+
+    case = mangeney_case(50)
+    with pytest.raises(CaseError, match="plane_angle"):
+        Case.from_dict({**case.source, "parameters": {**case.source["parameters"], "plane_angle": 75.0}})
