@@ -75,56 +75,16 @@ def check_closure_matches_case(closure_json: Path, case_toml: Path, rtol: float 
                          "case's grains, or remove d from the case")
 
 
-def _uniform_inflow_states(case_data: dict, closure_json: Path) -> dict | None:
-    """Ghost states (Q1, Q2, Q3) of a uniform-flow case's inflow boundaries under ``closure_json``.
-
-    The shipped periodic-inflow case holds the uniform flow extended half a cell beyond each end,
-    computed for the default closure; a calibrated closure changes C and the bed slope, so the
-    demo recomputes them (Q1 = C h + C* z_b, Q2 = h + z_b, Q3 = alpha C h U).
-    """
-    import math
-
-    import numpy as np
-
-    from continuum.models.closures import Closure
-
-    init, grid, bnd = case_data.get("initial", {}), case_data.get("grid", {}), case_data.get("boundary", {})
-    if init.get("kind") != "uniform" or not any(isinstance(v, dict) for v in bnd.values()):
-        return None
-    cl = Closure.from_json(closure_json)
-    h, u = float(init.get("h", 0.05)), float(init.get("U", 0.5))
-    z0, x_ref = float(init.get("z_b0", 0.0)), float(init.get("x_ref", grid["x_min"]))
-    dx = (grid["x_max"] - grid["x_min"]) / grid["cells"]
-    c = float(cl.concentration(np.array([h]), np.array([u]))[0])
-    out = {}
-    for side, x in (("left", grid["x_min"] - 0.5 * dx), ("right", grid["x_max"] + 0.5 * dx)):
-        zb = z0 - math.sin(math.radians(cl.phi)) * (x - x_ref)
-        out[side] = (c * h + cl.c_star * zb, h + zb, cl.alpha_cu * c * h * u)
-    return out
-
-
-def _prepare_case(case: Path, dest: Path, closure: Path | None, t_end: float | None) -> Path:
-    """A copy of ``case`` in ``dest``: inflow ghost states consistent with ``closure``, end time capped."""
+def _prepare_case(case: Path, dest: Path, t_end: float | None) -> Path:
+    """A copy of ``case`` in ``dest`` with its end time capped. (Uniform-flow boundaries need no
+    rewrite: the solver computes their ghost states from the closure the run uses.)"""
     import re
-    import tomllib
 
     text = case.read_text()
     if t_end is not None:
         m = re.search(r"^t_end\s*=\s*([0-9.eE+-]+)", text, flags=re.M)
         if m and float(m.group(1)) > t_end:
             text = text[:m.start(1)] + repr(t_end) + text[m.end(1):]
-    states = _uniform_inflow_states(tomllib.loads(text), closure) if closure else None
-    if states:
-        lines = text.splitlines()
-        for i, line in enumerate(lines):
-            for side, (q1, q2, q3) in states.items():
-                if re.match(rf"^{side}\s*=\s*\{{", line):
-                    line = re.sub(r"Q1 = [0-9.eE+-]+", f"Q1 = {q1!r}", line)
-                    line = re.sub(r"Q2 = [0-9.eE+-]+", f"Q2 = {q2!r}", line)
-                    line = re.sub(r"Q3 = [0-9.eE+-]+", f"Q3 = {q3!r}", line)
-                    line = re.sub(r"mean = [0-9.eE+-]+", f"mean = {q3!r}", line)
-                    lines[i] = line
-        text = "\n".join(lines) + "\n"
     dest.mkdir(parents=True, exist_ok=True)
     out = dest / "case.toml"
     out.write_text(text)
@@ -162,7 +122,7 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
             continue
         if with_closure:
             check_closure_matches_case(closure, case)
-        run_case = _prepare_case(case, dest, closure if with_closure else None, QUICK_T_END if quick else None)
+        run_case = _prepare_case(case, dest, QUICK_T_END if quick else None)
         log(f"continuum {case.stem}" + (f" with {closure.name}" if with_closure else "")
             + (f" (quick: t_end <= {QUICK_T_END} s)" if quick else "") + f", budget {budget:.0f} s")
         argv = [sys.executable, "-m", "workflows.cli", "continuum", "run", str(Path(run_case).resolve()),

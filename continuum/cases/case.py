@@ -133,6 +133,12 @@ class Boundary:
     # prescribed value ("linear": exact for a uniform flow on a slope at second order) or repeat
     # the prescribed value ("constant")
     ghosts: str = "constant"
+    # kind = "uniform" (granular): the ghosts continue the case's initial state beyond the end
+    # (Q1, Q2: the bed and the surface go on along their line), with the solids discharge
+    # Q3 = alpha C h U given by `discharge` (or the initial state's); resolved by the Case
+    # from its initial state and closure, so a closure file changes them too
+    uniform: bool = False
+    discharge: Sinusoid | None = None
 
     @property
     def code(self) -> int:
@@ -189,6 +195,25 @@ class Case:
             )
         # Build the initial state once here so bad states fail before the run.
         spec.check_primitive(self.initial_primitive())
+        for side in ("left", "right"):
+            bc = getattr(self, side)
+            if bc.uniform:
+                object.__setattr__(self, side, self._uniform_boundary(side, bc))
+
+    def _uniform_boundary(self, side: str, bc: Boundary) -> Boundary:
+        """The inflow whose ghosts continue the initial state half a cell beyond ``side``."""
+        if not self.spec.uses_closure:
+            raise CaseError(f"boundary.{side}.kind = 'uniform' is only for the granular model")
+        dx = self.grid.dx
+        x = np.array([self.grid.x_min - 0.5 * dx if side == "left" else self.grid.x_max + 0.5 * dx])
+        values = self.parameter_values
+        prim = INITIAL_KINDS[self.model][self.initial["kind"]](x, self.initial, values)
+        q = self.spec.to_conserved(prim, self.spec.param_vector(values))[0]
+        q3 = bc.discharge if bc.discharge is not None else Sinusoid(float(q[2]))
+        if math.isnan(q3.mean):
+            q3 = dataclasses.replace(q3, mean=float(q[2]))
+        return dataclasses.replace(bc, kind="inflow", ghosts="linear",
+                                   prescribed={"Q1": Sinusoid(float(q[0])), "Q2": Sinusoid(float(q[1])), "Q3": q3})
 
     # -- derived values ----------------------------------------------------
     @property
@@ -314,6 +339,20 @@ def _closure_table(value: Any) -> dict:
     return dict(value)
 
 
+def _sinusoid(spec: Any, path: str) -> Sinusoid:
+    """A number, or a table {mean, amplitude, period}: a boundary value of time."""
+    if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+        return Sinusoid(float(spec))
+    if isinstance(spec, Mapping):
+        _check_keys(spec, {"mean", "amplitude", "period"}, f"{path}.")
+        period = float(_num(spec, "period", f"{path}.", 1.0))
+        if period <= 0:
+            raise CaseError(f"{path}.period = {period} must be positive")
+        return Sinusoid(float(_num(spec, "mean", f"{path}.")), float(_num(spec, "amplitude", f"{path}.", 0.0)),
+                        period)
+    raise CaseError(f"{path} = {spec!r} must be a number or a table {{mean, amplitude, period}}")
+
+
 def _boundary(value: Any, side: str) -> Boundary:
     path = f"boundary.{side}"
     if isinstance(value, str):
@@ -323,8 +362,18 @@ def _boundary(value: Any, side: str) -> Boundary:
         return Boundary(kind=value)
     if isinstance(value, Mapping):
         kind = value.get("kind", "inflow")
+        if kind == "uniform":
+            _check_keys(value, {"kind", "discharge"}, f"{path}.")
+            discharge = None
+            if "discharge" in value:
+                spec = value["discharge"]
+                own_mean = isinstance(spec, Mapping) and "mean" not in spec
+                discharge = _sinusoid({**spec, "mean": 0.0} if own_mean else spec, f"{path}.discharge")
+                if own_mean:   # the initial state's discharge, filled in by the Case
+                    discharge = dataclasses.replace(discharge, mean=math.nan)
+            return Boundary(kind="inflow", uniform=True, discharge=discharge, ghosts="linear")
         if kind != "inflow":
-            raise CaseError(f"{path}.kind = {kind!r}: a table is only used for kind = 'inflow'")
+            raise CaseError(f"{path}.kind = {kind!r}: a table is only used for kind = 'inflow' or 'uniform'")
         prescribed = {}
         ghosts = value.get("ghosts", "constant")
         if ghosts not in ("constant", "linear"):
@@ -332,20 +381,7 @@ def _boundary(value: Any, side: str) -> Boundary:
         for name, spec in value.items():
             if name in ("kind", "ghosts"):
                 continue
-            if isinstance(spec, (int, float)) and not isinstance(spec, bool):
-                prescribed[name] = Sinusoid(float(spec))
-            elif isinstance(spec, Mapping):
-                _check_keys(spec, {"mean", "amplitude", "period"}, f"{path}.{name}.")
-                period = float(_num(spec, "period", f"{path}.{name}.", 1.0))
-                if period <= 0:
-                    raise CaseError(f"{path}.{name}.period = {period} must be positive")
-                prescribed[name] = Sinusoid(
-                    float(_num(spec, "mean", f"{path}.{name}.")),
-                    float(_num(spec, "amplitude", f"{path}.{name}.", 0.0)),
-                    period,
-                )
-            else:
-                raise CaseError(f"{path}.{name} = {spec!r} must be a number or a table {{mean, amplitude, period}}")
+            prescribed[name] = _sinusoid(spec, f"{path}.{name}")
         if not prescribed:
             raise CaseError(f"{path}: an inflow must prescribe at least one conserved variable")
         return Boundary(kind="inflow", prescribed=prescribed, ghosts=ghosts)

@@ -90,26 +90,14 @@ def dam_break_case(cells: int, solver: str, order: int, t_end: float = 0.1) -> C
 
 
 def uniform_case(cells: int, solver: str, order: int, t_end: float = 0.15) -> Case:
-    from continuum.models.closures import Closure
-
-    c = Closure()
-    s, h, u, length = c.sin_phi, 0.05, 0.5, 2.0
-    conc = float(c.concentration(np.array([h]), np.array([u]))[0])
-    dx = length / cells
-
-    def ghost(x):
-        zb = -s * x
-        return conc * h + c.c_star * zb, h + zb, c.alpha_cu * conc * h * u
-
-    ql, qr = ghost(-0.5 * dx), ghost(length + 0.5 * dx)
+    """The thesis's uniform flow on the friction slope fed with a periodic discharge (7.4.2)."""
     return Case.from_dict({
         "model": "granular", "name": "perturbed uniform flow (convergence)",
-        "grid": {"x_min": 0.0, "x_max": length, "cells": cells},
-        "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0},
+        "grid": {"x_min": 0.0, "x_max": 2.0, "cells": cells},
+        "initial": {"kind": "uniform", "h": 0.05, "U": 0.5, "z_b0": 0.0, "x_ref": 0.0},
         "numerics": {"solver": solver, "order": order, "cfl": 0.9},
-        "boundary": {"left": {"kind": "inflow", "ghosts": "linear", "Q1": ql[0], "Q2": ql[1],
-                              "Q3": {"mean": ql[2], "amplitude": 2e-3, "period": 0.1}},
-                     "right": {"kind": "inflow", "ghosts": "linear", "Q1": qr[0], "Q2": qr[1], "Q3": qr[2]}},
+        "boundary": {"left": {"kind": "uniform", "discharge": {"amplitude": 2e-3, "period": 0.1}},
+                     "right": {"kind": "uniform"}},
         "run": {"t_end": t_end, "snapshots": 1, "max_steps": 2_000_000}})
 
 

@@ -14,6 +14,7 @@ but the bed's, so its momentum obeys the ODE
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -24,18 +25,14 @@ from continuum.core.solver import solve
 
 
 def with_uniform_ghosts(case: Case) -> Case:
-    """The case with inflow boundaries that prescribe (Q1, Q2) of its own initial state half a cell
-    beyond each end (the bed continues its slope; ghosts = "linear") and extrapolate Q3."""
-    from continuum.cases.initial import INITIAL_KINDS
-
-    dx = case.grid.dx
-    x = np.array([case.grid.x_min - 0.5 * dx, case.grid.x_max + 0.5 * dx])
-    values = case.parameter_values
-    prim = INITIAL_KINDS["granular"][case.initial["kind"]](x, case.initial, values)
-    q = case.spec.to_conserved(prim, case.spec.param_vector(values))
-    bc = {side: {"kind": "inflow", "ghosts": "linear", "Q1": float(q[i, 0]), "Q2": float(q[i, 1])}
-          for i, side in enumerate(("left", "right"))}
-    return Case.from_dict({**case.source, "boundary": bc})
+    """The case with boundaries that continue its initial state beyond each end for Q1 and Q2
+    (kind = "uniform": the bed goes on along its slope) and extrapolate Q3 (it evolves)."""
+    case = Case.from_dict({**case.source, "boundary": {"left": {"kind": "uniform"}, "right": {"kind": "uniform"}}})
+    free = {side: dataclasses.replace(getattr(case, side), uniform=False,
+                                      prescribed={k: v for k, v in getattr(case, side).prescribed.items()
+                                                  if k != "Q3"})
+            for side in ("left", "right")}
+    return dataclasses.replace(case, **free)
 
 
 def decelerating_case(cfl: float, order: int, t_end: float = 0.1, slope_deg: float = 10.0, phi: float = 20.0,

@@ -135,3 +135,43 @@ def test_a_step_that_breaks_the_cfl_bound_is_rejected():
                 numerics={"solver": "osher", "order": 1, "cfl": 0.95, "cfl_max": 0.95})
     sol = solve(Case.from_dict(data))
     assert sol.rejected_steps > 0
+
+
+def test_uniform_boundary_continues_the_initial_flow_for_the_closure_the_run_uses(tmp_path):
+    """kind = "uniform": ghost states half a cell beyond each end are the closure's uniform flow on
+    the friction slope (Q1 = C h + C* z_b, Q2 = h + z_b, Q3 = alpha C h U), for the case's closure
+    and for a closure file given later (no hand-computed numbers)."""
+    import math
+
+    from continuum.models.closures import Closure
+
+    root = Path(__file__).resolve().parents[3]
+    case = Case.from_toml(root / "cases" / "granular_uniform_periodic_inflow.toml")
+    Closure(phi=25.0, e1=0.05).write_json(tmp_path / "closure.json")
+    for c, cl in ((case, Closure()), (case.with_closure(tmp_path / "closure.json"), Closure(phi=25.0, e1=0.05))):
+        h, u, dx = 0.05, 0.5, c.grid.dx
+        conc = cl.c_star * cl.e1 / (cl.e1 + cl.alpha_cu * u / math.sqrt(cl.g * h) * cl.d / h)
+        for side, x in (("left", -0.5 * dx), ("right", 2.0 + 0.5 * dx)):
+            zb = -math.sin(math.radians(cl.phi)) * x
+            bc = getattr(c, side)
+            assert bc.code == 4 and bc.prescribed["Q1"].mean == pytest.approx(conc * h + cl.c_star * zb, rel=1e-12)
+            assert bc.prescribed["Q2"].mean == pytest.approx(h + zb, rel=1e-12)
+            assert bc.prescribed["Q3"].mean == pytest.approx(cl.alpha_cu * conc * h * u, rel=1e-12)
+        assert c.left.prescribed["Q3"].amplitude == 2e-3 and c.left.prescribed["Q3"].period == 0.1
+        assert c.right.prescribed["Q3"].amplitude == 0.0
+
+
+def test_uniform_boundary_is_refused_for_shallow_water_and_bad_discharge():
+    base = {"model": "shallow_water", "grid": {"x_min": 0.0, "x_max": 1.0, "cells": 10},
+            "initial": {"kind": "riemann", "left": {"h": 1.0, "u": 0.0, "b": 0.0},
+                        "right": {"h": 1.0, "u": 0.0, "b": 0.0}},
+            "boundary": {"left": {"kind": "uniform"}}}
+    with pytest.raises(CaseError, match="only for the granular model"):
+        Case.from_dict(base)
+    gr = {"model": "granular", "grid": {"x_min": 0.0, "x_max": 1.0, "cells": 10},
+          "initial": {"kind": "uniform"}, "boundary": {"left": {"kind": "uniform", "discharge": {"period": -1}}}}
+    with pytest.raises(CaseError, match="boundary.left.discharge.period"):
+        Case.from_dict(gr)
+    gr["boundary"]["left"] = {"kind": "uniform", "Q1": 0.1}
+    with pytest.raises(CaseError, match="boundary.left.Q1"):
+        Case.from_dict(gr)

@@ -292,9 +292,7 @@ def test_uniform_flow_on_the_friction_slope_is_kept(solver, order):
     predictor's friction cancels the faces' gravity push, and the linear ghost layers continue
     the bed slope."""
     case = Case.from_toml(ROOT / "cases" / "granular_uniform_periodic_inflow.toml")
-    bc = case.left.prescribed
-    steady = dataclasses.replace(case.left, prescribed={k: dataclasses.replace(v, amplitude=0.0)
-                                                        for k, v in bc.items()})
+    steady = dataclasses.replace(case.left, discharge=None)     # the initial discharge, unperturbed
     case = dataclasses.replace(case, left=steady, t_end=3.0, snapshots=2,
                                numerics=dataclasses.replace(case.numerics, solver=solver, order=order))
     sol = solve(case)
