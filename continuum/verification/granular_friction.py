@@ -174,3 +174,19 @@ def mangeney_errors(cells=(200, 400, 800), orders=(1, 2), solver="hllem") -> pd.
                          "solid_mass_error": sol.conservation_error["Q1"]})
             prev = err_h
     return pd.DataFrame(rows)
+
+
+def independent_checks(quick: bool = False, progress=print) -> dict:
+    """The granular checks against answers from outside the code, and the dam break's sensitivity
+    to its regularisation, as the verify report shows them (name -> DataFrame)."""
+    from continuum.verification.granular_sensitivity import regularisation_sensitivity
+
+    progress("verify: granular friction against the scipy ODE of a decelerating uniform flow")
+    ode = decelerating_flow_errors(cfls=(0.8, 0.4, 0.2) if quick else (0.8, 0.4, 0.2, 0.1))
+    progress("verify: granular smooth periodic flow with phi = 20 deg, observed order")
+    smooth = smooth_periodic_convergence(cells=(50, 100, 200) if quick else (50, 100, 200, 400, 800))
+    progress("verify: granular dam break on an inclined plane against Mangeney, Heinrich & Roche (2000)")
+    mangeney = mangeney_errors(cells=(200, 800) if quick else (200, 400, 800, 1600))
+    progress("verify: granular dam break, sensitivity to the regularisation")
+    sens = regularisation_sensitivity(cells=150 if quick else 300, progress=None)
+    return {"ode": ode, "smooth": smooth, "mangeney": mangeney, "sensitivity": sens}

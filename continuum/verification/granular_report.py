@@ -12,9 +12,10 @@ from continuum.verification.tables import md_table
 from granflow_io import save_figure, write_csv, write_text
 
 
-def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd.DataFrame | None = None) -> Path:
-    """Write granular_stress.csv, granular_convergence.csv, granular_error_vs_time.png and
-    granular.md (a section to append to report.md)."""
+def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd.DataFrame | None = None,
+                           independent: dict | None = None) -> Path:
+    """Write granular_stress.csv, granular_convergence.csv, granular_error_vs_time.png, the
+    independent checks (granular_<name>.csv) and granular.md (a section to append to report.md)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -63,5 +64,44 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
                      "0.1 % accuracy:\n")
         parts.append(md_table(cheapest(conv, SCALE)))
         parts.append("\nWall times are single measurements on a shared machine: read them as ratios.\n")
+    if independent:
+        parts.extend(_independent_parts(out, independent))
     text = "\n".join(parts) + "\n"
     return write_text(out / "granular.md", text)
+
+
+_INDEPENDENT = {
+    "ode": ("Friction in time: uniform flow decelerating on a 10 deg bed, phi = 20 deg, against the "
+            "ODE dQ3/dt = g W(Q3) (sin 10 - sin 20) solved by scipy (DOP853, rtol 1e-12); a fixed grid, "
+            "the CFL number halved; error of U [m/s] at t = 0.1 s:",
+            ["order", "cfl", "steps", "U_ode_m_s", "error_U_m_s", "observed_order"]),
+    "smooth": ("Smooth periodic flow (flat bed, 5 cm deep at 0.5 m/s, 5 % sine), phi = 20 deg, t = 0.04 s: "
+               "L1 of eta [m^2] between successive grids and the observed order:",
+               ["order", "cells", "L1_eta_m2", "observed_order"]),
+    "mangeney": ("Dam break of compact material on a rigid plane at 30 deg (mu = sin 20 deg) against "
+                 "Mangeney, Heinrich & Roche (2000) at t = 0.5 s (cases/granular_inclined_dam_break.toml); "
+                 "relative L1 of h and of hU:",
+                 ["order", "cells", "relative_L1_h", "relative_L1_hU", "observed_order_h", "solid_mass_error"]),
+    "sensitivity": ("Thesis dam break (HLLEM order 1): sensitivity to the regularisation. Erosion depth [m], "
+                    "peak speed [m/s], time to rest [s] (snapshots every 0.025 s), deposit slope [deg], and "
+                    "their relative changes against the baseline:",
+                    ["variant", "largest_erosion_m", "largest_speed_m_s", "at_rest_from_s", "deposit_slope_deg",
+                     "change_largest_erosion_m", "change_largest_speed_m_s", "change_at_rest_from_s",
+                     "change_deposit_slope_deg"]),
+}
+
+
+def _independent_parts(out: Path, independent: dict) -> list[str]:
+    parts = ["### Against answers from outside the code\n"]
+    for name, table in independent.items():
+        write_csv(table, out / f"granular_{name}.csv", index=False)
+        text, columns = _INDEPENDENT.get(name, (name, list(table.columns)))
+        parts.append(text + f" (`granular_{name}.csv`)\n")
+        parts.append(md_table(table[[c for c in columns if c in table.columns]], "{:.3g}"))
+        parts.append("")
+    parts.append("The regularisation's rest parameters (rest_dilation, rest_layer) move the dam break by "
+                 "less than 10 %; the rigid base and max_flow_depth decide its erosion depth, peak speed and "
+                 "time to rest (the flowing layer reaches down to whichever bounds it): the explicit "
+                 "erosion law that would remove that dependence is not in the model yet "
+                 "(docs/granular-model.md).\n")
+    return parts

@@ -165,7 +165,8 @@ Wall times are single measurements on a shared machine: read them as ratios
 between schemes, not as absolute figures.
 """
     if results.granular_stress is not None or results.granular_convergence is not None:
-        section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence)
+        section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence,
+                                         independent=results.granular_independent)
         text += "\n" + section.read_text()
     write_text(out / "report.md", text)
     return out / "report.md"

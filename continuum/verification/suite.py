@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import pandas as pd
 
 from continuum.verification.granular import self_convergence, stress_matrix
+from continuum.verification.granular_friction import independent_checks
 from continuum.verification.shallow_water import (
     bed_step_agreement,
     lake_at_rest,
@@ -25,6 +26,7 @@ class VerificationResults:
     bed_step: pd.DataFrame
     granular_stress: pd.DataFrame | None = None
     granular_convergence: pd.DataFrame | None = None
+    granular_independent: dict | None = None   # name -> DataFrame (granular_friction.independent_checks)
 
 
 def run_verification(quick: bool = False, progress=print) -> VerificationResults:
@@ -45,4 +47,5 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
     progress("verify: granular model, self-convergence of the dam break and the perturbed uniform flow")
     gconv = self_convergence(cells=(100, 200, 400) if quick else (100, 200, 400, 800, 1600),
                              reference_cells=1600 if quick else 3200)
-    return VerificationResults(riemann, leveque, lake, conv, bed, stress, gconv)
+    independent = independent_checks(quick, progress)
+    return VerificationResults(riemann, leveque, lake, conv, bed, stress, gconv, independent)
