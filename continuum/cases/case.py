@@ -139,6 +139,13 @@ class Boundary:
     # from its initial state and closure, so a closure file changes them too
     uniform: bool = False
     discharge: Sinusoid | None = None
+    # characteristic treatment of a uniform boundary (set by the Case): the ghost state is the
+    # prescribed one plus, along the waves that leave the domain through this end, the interior
+    # cell's departure from the reference flow: ghost = target(t) + P_out [(q_int - inner) -
+    # (target(t) - ghost_ref)], with P_out the projector on the outgoing eigenvectors (row major)
+    outgoing: tuple | None = None
+    reference_inner: tuple | None = None
+    reference_ghost: tuple | None = None
 
     @property
     def code(self) -> int:
@@ -205,15 +212,20 @@ class Case:
         if not self.spec.uses_closure:
             raise CaseError(f"boundary.{side}.kind = 'uniform' is only for the granular model")
         dx = self.grid.dx
-        x = np.array([self.grid.x_min - 0.5 * dx if side == "left" else self.grid.x_max + 0.5 * dx])
+        ghost_x = self.grid.x_min - 0.5 * dx if side == "left" else self.grid.x_max + 0.5 * dx
+        inner_x = self.grid.x_min + 0.5 * dx if side == "left" else self.grid.x_max - 0.5 * dx
         values = self.parameter_values
-        prim = INITIAL_KINDS[self.model][self.initial["kind"]](x, self.initial, values)
-        q = self.spec.to_conserved(prim, self.spec.param_vector(values))[0]
+        p = self.spec.param_vector(values)
+        prim = INITIAL_KINDS[self.model][self.initial["kind"]](np.array([ghost_x, inner_x]), self.initial, values)
+        q, q_inner = self.spec.to_conserved(prim, p)
         q3 = bc.discharge if bc.discharge is not None else Sinusoid(float(q[2]))
         if math.isnan(q3.mean):
             q3 = dataclasses.replace(q3, mean=float(q[2]))
         return dataclasses.replace(bc, kind="inflow", ghosts="linear",
-                                   prescribed={"Q1": Sinusoid(float(q[0])), "Q2": Sinusoid(float(q[1])), "Q3": q3})
+                                   prescribed={"Q1": Sinusoid(float(q[0])), "Q2": Sinusoid(float(q[1])), "Q3": q3},
+                                   outgoing=_outgoing_projector(self.spec.model_id, q, p, side),
+                                   reference_inner=tuple(float(v) for v in q_inner),
+                                   reference_ghost=(float(q[0]), float(q[1]), float(q[2])))
 
     # -- derived values ----------------------------------------------------
     @property
@@ -337,6 +349,22 @@ def _closure_table(value: Any) -> dict:
     if not isinstance(value, Mapping):
         raise CaseError(f"closure = {value!r} must be a table (inline values or file = 'closure.json')")
     return dict(value)
+
+
+def _outgoing_projector(model_id: int, q: np.ndarray, p: np.ndarray, side: str) -> tuple | None:
+    """R_out L_out of the quasi-linear matrix at q: the waves leaving through ``side`` (negative
+    speeds on the left, positive on the right); None where the eigenvectors are not real."""
+    from continuum.models import model_table as mt
+
+    a = np.zeros((3, 3))
+    mt.jacobian(model_id, np.asarray(q, dtype=np.float64), p, a)
+    lam, r = np.linalg.eig(a)
+    if np.abs(lam.imag).max() > 1e-12 * np.abs(lam).max() or np.linalg.cond(r.real) > 1e8:
+        return None
+    lam, r = lam.real, r.real
+    out = lam < 0 if side == "left" else lam > 0
+    proj = r[:, out] @ np.linalg.inv(r)[out, :]
+    return tuple(float(v) for v in proj.ravel())
 
 
 def _sinusoid(spec: Any, path: str) -> Sinusoid:

@@ -81,6 +81,11 @@ class State:
         for side, bc in (("left", c.left), ("right", c.right)):
             for name, fn in bc.prescribed.items():
                 self.value[side][self.spec.conserved.index(name)] = fn(t)
+            if bc.outgoing is not None:   # characteristic boundary: outgoing waves from the interior
+                v = self.value[side]
+                inner = self.q[N_GHOST if side == "left" else N_GHOST + c.grid.cells - 1]
+                dev = (inner - np.asarray(bc.reference_inner)) - (v - np.asarray(bc.reference_ghost))
+                v += np.asarray(bc.outgoing).reshape(3, 3) @ dev
         fill_ghosts(self.q, N_GHOST, c.left.code, c.right.code, self.value["left"], self.mask["left"],
                     self.value["right"], self.mask["right"], self.spec.momentum_index)
 

@@ -28,7 +28,7 @@ def with_uniform_ghosts(case: Case) -> Case:
     """The case with boundaries that continue its initial state beyond each end for Q1 and Q2
     (kind = "uniform": the bed goes on along its slope) and extrapolate Q3 (it evolves)."""
     case = Case.from_dict({**case.source, "boundary": {"left": {"kind": "uniform"}, "right": {"kind": "uniform"}}})
-    free = {side: dataclasses.replace(getattr(case, side), uniform=False,
+    free = {side: dataclasses.replace(getattr(case, side), uniform=False, outgoing=None,
                                       prescribed={k: v for k, v in getattr(case, side).prescribed.items()
                                                   if k != "Q3"})
             for side in ("left", "right")}
