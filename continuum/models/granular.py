@@ -5,7 +5,11 @@ layer and the bed, mixture (flowing layer + bed) elevation, solids momentum.
 
     dQ1/dt + d(alpha C h U)/dx                                   = 0
     dQ2/dt + d(h U)/dx                                           = 0
-    dQ3/dt + d(beta C h U^2 + g C h^2 / 2)/dx + g C h dz_b/dx     = -C g h sin(phi)
+    dQ3/dt + d(beta C h U^2 + g C h^2 / 2)/dx + g C h dz_b/dx     = -C g h sin(phi) sign(U)
+
+(friction: static angle phi_start for material at rest, dynamic phi once moving; on an
+inclined plane g is g cos(theta) and g sin(theta) C h drives along x; see
+``continuum.models.granular_friction``).
 
 The bed slope enters as the non-conservative product with z_b = Q2 - h(Q),
 so B(Q) dQ = (0, 0, g W (dQ2 - grad h . dQ)) with W = C h.

@@ -106,3 +106,10 @@ def test_plane_angle_out_of_range_is_refused():
     case = mangeney_case(50)
     with pytest.raises(CaseError, match="plane_angle"):
         Case.from_dict({**case.source, "parameters": {**case.source["parameters"], "plane_angle": 75.0}})
+
+
+def test_start_angle_below_the_stop_angle_is_refused():
+    from continuum.errors import CaseError
+
+    with pytest.raises(CaseError, match="parameters.phi_start = 15.0 deg must lie in \\[phi, 90\\)"):
+        decelerating_case(0.4, 1, phi_start=15.0)
