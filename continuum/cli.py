@@ -58,6 +58,13 @@ def _run(args) -> int:
         from continuum.cases.deposit import deposit_summary
 
         summary["deposit"] = deposit_summary(solution, phi_deg=case.parameter_values["phi"])
+        from continuum.cases.validity import validity_check
+
+        validity = validity_check(solution, case.closure)
+        if validity is not None:
+            summary["validity"] = validity
+            if validity.get("message"):
+                print(f"granflow: {validity['message']}", file=sys.stderr)
     text = json.dumps(summary, indent=2)
     from granflow_io.atomic import write_text
 

@@ -3,25 +3,24 @@
 ``calibrate(DIR, "closure.json")`` reads every finished job of a campaign folder
 (``jobs/<id>/analysis/coefficients.json``, ``job.json``, ``scene.toml``) and fits
 
-- ``c_vs_h_over_d``: C = a0 + a1 (h/d) [+ a2 (h/d)^2 with 5 runs or more] (cf. 6.3.6);
+- ``c_vs_h_over_d``: C = a0 + a1 (h/d) [+ a2 (h/d)^2 with 5 runs or more] (cf. 6.3.6); its
+  intercept a0 (the h/d -> 0 concentration) must not exceed C*;
 - ``flow_rate``: F1 = Q d / (B h^2 sqrt(g h)) = alpha_cu C Fr d/h against C, a line
   F1 = a + b C; the closure predicts F1 = E1 (C* - C), so E1 = -b, C* = -a/b (cf. 6.3.7);
-- ``concentration``: C = C* E1 / (E1 + X), X = alpha_cu Fr d/h (6.3.12), E1 and C* by
-  weighted non-linear least squares (C* from the h/d -> 0 limit of the first fit, and
-  E1 alone, when the data cannot fix both);
+- ``concentration``: C = C* E1 / (E1 + X), X = alpha_cu Fr d/h (6.3.12), E1 and C* together
+  by weighted non-linear least squares: the closure's E1 and C*, with their covariance;
+- ``consistency``: the flow-rate line's E1 and C* against the concentration fit's;
 - ``alpha_cu``, ``beta_cu``: mean, spread, standard error, and alpha_cu's trend with Fr;
-- ``friction``: tan(slope) = tan(phi) + k I, I ~ Fr d/h (a linearised mu(I): steady uniform
-  flows balance tan(slope) = mu; the quasi-static limit I -> 0 is the bed friction angle);
+- ``friction``: tan(slope) = mu_b + mu_w h/W (steady uniform flow balances the slope against the
+  base friction plus the side walls' share, which grows with h/W: Taberlet et al. 2003, Jop et
+  al. 2005); phi = atan(mu_b), mu_w reported beside it;
 - ``parity``: the closure's discharge Q_cl = E1 (C* - C) B h sqrt(g h) h/d against the DEM's
   Q = alpha_cu C U B h (cf. figure 6.21);
-- ``ratios``: r_h, r_U, r_C = b0 + b1 ln(W/d) + b2 ln(h/d) over the campaign (terms only for
-  what the campaign varied), extrapolated to a target channel with a prediction stderr.
+- ``ratios``: r_h, r_U, r_C over the campaign, extrapolated to a target channel (calibrate_ratios).
 
-Every fit reports its parameters with standard errors (covariance scaled by the
-reduced chi^2), R^2, residuals and the number of points; the closure's values are
-written to ``closure.json`` in the format of docs/contracts.md, with all of this in
-``fit_quality``. Area averages come straight from the DEM (the thesis had wall values
-times ratios; here both are measured).
+Every value passes the quality gate (workflows.quality_gate) or is written as not fitted
+with the reason. Intervals are Student-t with each fit's degrees of freedom; closure.json
+holds the covariance of the values fitted together and the validity range of the runs.
 """
 from __future__ import annotations
 
@@ -35,10 +34,14 @@ from continuum.models.closures import C_STAR_MAX, FORMAT, UNITS
 from continuum.models.closures import DILATANCY_FORMULA as RELATION
 from dem.simulation.scene import GRAVITY
 from granflow_io import write_text
+from workflows.calibrate_ratios import ratio_trends
+from workflows.fits import fit_concentration, linear_fit, mean_spread, t_quantile
+from workflows.quality_gate import check, distinct_count
 
 MIN_RUNS = 3                   # the two-parameter fits need one more point than parameters
 THESIS_CHANNEL_WIDTH = 0.10    # m, the default target channel
-VARIES = 0.05                  # a regressor "varies" when its log range exceeds this (5 %)
+MU_MAX = math.tan(math.radians(60.0))   # the Closure's phi range is (0, 60) deg
+FITTED = ("c_star", "e1", "alpha_cu", "beta_cu", "phi")
 
 
 class CalibrationError(ValueError):
@@ -82,97 +85,39 @@ def _err(runs, name):
     return e if np.all(np.isfinite(e)) and np.all(e > 0) else None
 
 
-# --------------------------------------------------------------------------- fitting helpers
-
-def linear_fit(X, y, sigma=None, names=None) -> dict:
-    """Weighted least squares y = X b; stderr from the covariance scaled by the reduced chi^2."""
-    X, y = np.asarray(X, float), np.asarray(y, float)
-    n, p = X.shape
-    names = names or [f"b{i}" for i in range(p)]
-    if n <= p:
-        return {"converged": False, "reason": f"{n} points for {p} parameters: needs at least {p + 1}", "n": n}
-    w = np.ones(n) if sigma is None else 1.0 / np.asarray(sigma, float) ** 2
-    sw = np.sqrt(w)
-    A, b = X * sw[:, None], y * sw
-    coef, *_ = np.linalg.lstsq(A, b, rcond=None)
-    resid = y - X @ coef
-    dof = n - p
-    chi2 = float(np.sum(w * resid ** 2))
-    try:
-        cov = np.linalg.inv(A.T @ A) * (chi2 / dof)
-    except np.linalg.LinAlgError:
-        return {"converged": False, "reason": "singular design: the regressors do not vary", "n": n}
-    return _quality(names, coef, cov, y, resid, w, n, dof)
-
-
-def _quality(names, coef, cov, y, resid, w, n, dof) -> dict:
-    ybar = np.sum(w * y) / np.sum(w)
-    ss_tot = float(np.sum(w * (y - ybar) ** 2))
-    r2 = 1.0 - float(np.sum(w * resid ** 2)) / ss_tot if ss_tot > 0 else None
-    se = np.sqrt(np.clip(np.diag(cov), 0, None))
-    return {"converged": True, "n": int(n), "dof": int(dof),
-            "parameters": {k: {"value": float(v), "stderr": float(s)} for k, v, s in zip(names, coef, se)},
-            "covariance": np.asarray(cov).tolist(), "r2": r2,
-            "residuals": [float(r) for r in resid], "rms_residual": float(np.sqrt(np.mean(resid ** 2)))}
-
-
-def _mean_spread(values) -> dict:
-    v = np.asarray(values, float)
-    sd = float(np.std(v, ddof=1)) if v.size > 1 else None
-    return {"mean": float(np.mean(v)), "std": sd, "stderr": sd / math.sqrt(v.size) if sd is not None else None,
-            "min": float(np.min(v)), "max": float(np.max(v)), "n": int(v.size)}
-
-
-def fit_concentration(X, C, sigma=None, c_star_fixed=None) -> dict:
-    """C = C* E1 / (E1 + X): E1 and C* (or E1 alone with ``c_star_fixed``)."""
-    from scipy.optimize import curve_fit
-
-    X, C = np.asarray(X, float), np.asarray(C, float)
-    n = X.size
-    p = 1 if c_star_fixed is not None else 2
-    if n <= p:
-        return {"converged": False, "reason": f"{n} runs for {p} parameters: needs at least {p + 1}", "n": n}
-    # Start from the linear form X C = E1 (C* - C): a line in C.
-    e1_0 = max(float(np.median(X * C / np.maximum(np.max(C) * 1.05 - C, 1e-6))), 1e-6)
-    try:
-        if c_star_fixed is None:
-            f = lambda x, e1, cs: cs * e1 / (e1 + x)  # noqa: E731
-            popt, pcov = curve_fit(f, X, C, p0=(e1_0, float(np.max(C)) * 1.05), sigma=sigma,
-                                   bounds=([1e-12, 0.0], [np.inf, 1.0]), maxfev=20000)
-            names = ["e1", "c_star"]
-        else:
-            f = lambda x, e1: c_star_fixed * e1 / (e1 + x)  # noqa: E731
-            popt, pcov = curve_fit(f, X, C, p0=(e1_0,), sigma=sigma, bounds=([1e-12], [np.inf]), maxfev=20000)
-            names = ["e1"]
-    except (RuntimeError, ValueError) as exc:
-        return {"converged": False, "reason": f"least squares failed: {exc}", "n": n}
-    if not np.all(np.isfinite(pcov)):
-        return {"converged": False, "reason": "parameters not determined by the data (infinite covariance)", "n": n}
-    pred = f(X, *popt)
-    w = np.ones(n) if sigma is None else 1.0 / np.asarray(sigma, float) ** 2
-    out = _quality(names, popt, pcov, C, C - pred, w, n, n - p)
-    se = [out["parameters"][k]["stderr"] / max(abs(out["parameters"][k]["value"]), 1e-300) for k in names]
-    if max(se) > 1.0:
-        return {"converged": False, "n": n, "reason": "parameter(s) " + ", ".join(k for k, s in zip(names, se) if s > 1)
-                + " not determined by the data (standard error above 100 %)", "attempt": out}
-    if c_star_fixed is not None:
-        out["parameters"]["c_star"] = {"value": float(c_star_fixed), "stderr": None, "fixed": True}
-    return out
-
-
 # --------------------------------------------------------------------------- the calibration
 
 def calibrate(campaign_dir, output=None, *, target_width: float | None = None, target_depth: float | None = None,
               include_unsteady: bool = False) -> dict:
-    """Fit the closure to the campaign in ``campaign_dir`` and write ``output`` (closure.json)."""
+    """Fit the closure to the campaign in ``campaign_dir`` and write ``output`` (closure.json).
+
+    The closure is written even when some values fail the quality gate (they are null, with
+    their reasons under ``not_fitted``, and ``complete`` is false): the caller decides whether
+    a partial closure is acceptable (``granflow calibrate`` exits non-zero unless --allow-partial)."""
     campaign_dir = Path(campaign_dir)
     runs, left_out, table = load_runs(campaign_dir, include_unsteady)
+    closure = calibrate_runs(runs, left_out=left_out, table=table, target_width=target_width,
+                             target_depth=target_depth, include_unsteady=include_unsteady,
+                             source=str(campaign_dir.resolve()))
+    if output is not None:
+        output = Path(output)
+        output.parent.mkdir(parents=True, exist_ok=True)
+        write_text(output, json.dumps(closure, indent=1, allow_nan=False) + "\n")
+    return closure
+
+
+def calibrate_runs(runs, *, left_out=None, table=None, target_width=None, target_depth=None,
+                   include_unsteady=False, source="") -> dict:
+    """The closure dict from a table of runs (the columns of results.csv); no files touched."""
+    left_out = dict(left_out or {})
+    table = runs if table is None else table
     n = len(runs)
     if n < MIN_RUNS:
         why = "; ".join(f"{k}: {v}" for k, v in list(left_out.items())[:3])
         raise CalibrationError(
             f"calibration needs at least {MIN_RUNS} runs with flow coefficients (the E1, C* fit has 2 parameters "
-            f"and needs one more point); {campaign_dir} has {n} of {len(table)} jobs usable" + (f" ({why})" if why else ""))
+            f"and needs one more point); {source or 'the campaign'} has {n} of {len(table)} jobs usable"
+            + (f" ({why})" if why else ""))
     d_values = np.unique(np.round(_col(runs, "scene.particles.diameter"), 12))
     if d_values.size != 1:
         raise CalibrationError(f"the runs have different particle diameters {d_values.tolist()} m: a closure is for "
@@ -189,162 +134,213 @@ def calibrate(campaign_dir, output=None, *, target_width: float | None = None, t
     slope = _col(runs, "scene.channel.slope")
     h_over_d = h / d
     X = alpha * Fr * d / h
+    F1 = X * C                                                 # = Q d / (B h^2 sqrt(g h))
     sC = _err(runs, "C")
 
     fits: dict = {}
-    deg = 2 if n >= 5 else 1
-    design = np.column_stack([h_over_d ** k for k in range(deg + 1)])
-    fits["c_vs_h_over_d"] = linear_fit(design, C, sC, names=[f"a{k}" for k in range(deg + 1)])
-    fits["c_vs_h_over_d"]["model"] = "C = " + " + ".join(["a0", "a1 (h/d)", "a2 (h/d)^2"][:deg + 1])
-
-    F1 = X * C                                                 # = Q d / (B h^2 sqrt(g h))
-    flow = linear_fit(np.column_stack([np.ones(n), C]), F1, None, names=["a", "b"])
-    flow["model"] = "F1 = Q d / (B h^2 sqrt(g h)) = a + b C;  closure: a = E1 C*, b = -E1"
-    if flow["converged"]:
-        a, b = flow["parameters"]["a"]["value"], flow["parameters"]["b"]["value"]
-        cov = np.asarray(flow["covariance"])
-        e1, cs = -b, (-a / b if b != 0 else float("nan"))
-        ja = np.array([-1.0 / b, a / b ** 2])                   # d(C*)/d(a, b)
-        flow["derived"] = {"e1": {"value": e1, "stderr": math.sqrt(cov[1, 1])},
-                           "c_star": {"value": cs, "stderr": float(math.sqrt(max(ja @ cov @ ja, 0.0)))}}
-    fits["flow_rate"] = flow
+    reasons: dict = {}
+    est: dict = {}                         # value -> (value, stderr, dof, ci95)
 
     conc = fit_concentration(X, C, sC)
-    conc["model"] = "C = C* E1 / (E1 + X), X = alpha_cu Fr d/h; E1 and C* fitted"
-    if not conc["converged"] or not (0.0 < conc["parameters"]["c_star"]["value"] <= C_STAR_MAX):
-        first = fits["c_vs_h_over_d"]
-        if not first["converged"]:
-            raise CalibrationError("the concentration closure cannot be fitted: "
-                                   + conc.get("reason", f"C* outside (0, {C_STAR_MAX}]") + "; and C(h/d) gave no C*: "
-                                   + first["reason"])
-        c0 = first["parameters"]["a0"]["value"]
-        conc2 = fit_concentration(X, C, sC, c_star_fixed=c0)
-        conc2["model"] = "C = C* E1 / (E1 + X), X = alpha_cu Fr d/h; E1 fitted, C* = a0 of C(h/d)"
-        conc2["joint_fit"] = {k: v for k, v in conc.items() if k in ("reason", "parameters")}
-        conc = conc2
-    if not conc["converged"]:
-        raise CalibrationError(f"E1 of C = C* E1 / (E1 + alpha_cu Fr d/h) cannot be fitted to {n} runs: "
-                               + conc["reason"])
+    conc["model"] = "C = C* E1 / (E1 + X), X = alpha_cu Fr d/h; E1 and C* fitted together"
+    nX = distinct_count(X)
+    if conc["converged"]:
+        p = conc["parameters"]
+        r_cs = check("c_star", p["c_star"]["value"], p["c_star"]["stderr"], conc["dof"], distinct=nX, needed=3,
+                     variable="X = alpha_cu Fr d/h", allowed=lambda v: 0.0 < v <= C_STAR_MAX,
+                     allowed_text=f"(0, {C_STAR_MAX}]")
+        r_e1 = check("e1", p["e1"]["value"], p["e1"]["stderr"], conc["dof"], distinct=nX, needed=3,
+                     variable="X = alpha_cu Fr d/h", allowed=lambda v: v > 0.0, allowed_text="> 0")
+    else:
+        r_cs = r_e1 = f"the concentration fit failed: {conc['reason']}"
+    # E1 and C* are one joint fit: when one fails, the other is not a measurement either.
+    if r_cs and not r_e1:
+        r_e1 = f"e1 was fitted together with c_star, which failed ({r_cs})"
+    if r_e1 and not r_cs:
+        r_cs = f"c_star was fitted together with e1, which failed ({r_e1})"
+    conc["fitted"], conc["reason"] = not (r_cs or r_e1), r_e1 or r_cs
+    reasons["c_star"], reasons["e1"] = r_cs, r_e1
+    if conc["converged"]:
+        for k in ("e1", "c_star"):
+            pk = conc["parameters"][k]
+            est[k] = (pk["value"], pk["stderr"], conc["dof"], pk["ci95"])
     fits["concentration"] = conc
-    e1 = conc["parameters"]["e1"]
-    c_star = conc["parameters"]["c_star"]
-    if not (e1["value"] > 0):
-        raise CalibrationError(f"E1 = {e1['value']:.3g} is not > 0: C does not fall with alpha_cu Fr d/h in these runs")
+    c_star_bound = est["c_star"][0] if not reasons["c_star"] else C_STAR_MAX
 
-    fits["alpha_cu"] = _mean_spread(alpha)
+    deg = 2 if n >= 5 else 1
+    design = np.column_stack([h_over_d ** k for k in range(deg + 1)])
+    ch = linear_fit(design, C, sC, names=[f"a{k}" for k in range(deg + 1)])
+    ch["model"] = "C = " + " + ".join(["a0", "a1 (h/d)", "a2 (h/d)^2"][:deg + 1])
+    if ch["converged"]:
+        a0 = ch["parameters"]["a0"]
+        ch["reason"] = check("a0", a0["value"], a0["stderr"], ch["dof"], distinct=distinct_count(h_over_d),
+                             needed=deg + 2, variable="h/d", allowed=lambda v: v <= c_star_bound,
+                             allowed_text=f"<= C* = {c_star_bound:.3g} (no mixture is denser than its bed)",
+                             rel_error_max=math.inf)
+        ch["fitted"] = ch["reason"] is None
+    fits["c_vs_h_over_d"] = ch
+
+    fits["flow_rate"] = _flow_rate_line(C, F1, n)
+    fits["consistency"] = _consistency(fits["flow_rate"], conc)
+
+    for key, vals, rng, text in (("alpha_cu", alpha, (0.0, 1.5), "(0, 1.5]"), ("beta_cu", beta, (0.0, 2.0), "(0, 2]")):
+        m = mean_spread(vals)
+        reasons[key] = check(key, m["mean"], m["stderr"], m["dof"], allowed=lambda v, r=rng: r[0] < v <= r[1],
+                             allowed_text=text)
+        m["fitted"], m["reason"] = reasons[key] is None, reasons[key]
+        est[key] = (m["mean"], m["stderr"], m["dof"], m.get("ci95"))
+        fits[key] = m
     trend = linear_fit(np.column_stack([np.ones(n), Fr]), alpha, _err(runs, "alpha_cu"), names=["a0", "slope_per_Fr"])
     trend["model"] = "alpha_cu = a0 + slope_per_Fr Fr"
     fits["alpha_cu"]["trend_with_Fr"] = trend
-    fits["beta_cu"] = _mean_spread(beta)
 
-    inertial = Fr * d / h
-    fric = linear_fit(np.column_stack([np.ones(n), inertial]), np.tan(np.radians(slope)), None,
-                      names=["mu_s", "k"])
-    fric["model"] = "tan(slope) = mu_s + k I, I = Fr d/h; phi = atan(mu_s)"
-    if not fric["converged"]:
-        raise CalibrationError(f"the friction angle needs runs at different slopes: {fric['reason']} "
-                               f"(slopes {sorted(set(slope.tolist()))})")
-    mu_s = fric["parameters"]["mu_s"]
-    phi = math.degrees(math.atan(mu_s["value"]))
-    phi_se = math.degrees(mu_s["stderr"] / (1.0 + mu_s["value"] ** 2))
-    arrested = table[table["verdict"] == "arrested"]
-    fric["phi_deg"] = {"value": phi, "stderr": phi_se}
-    fric["arrested_slopes"] = sorted(arrested["scene.channel.slope"].astype(float).tolist()) \
-        if "scene.channel.slope" in arrested else []
+    fric = _friction(slope, h / width, table)
+    reasons["phi"] = fric["reason"]
+    if "phi_deg" in fric:
+        ph = fric["phi_deg"]
+        est["phi"] = (ph["value"], ph["stderr"], fric["dof"], ph["ci95"])
     fits["friction"] = fric
 
-    B = width
-    q_dem = alpha * C * U * B * h
-    q_cl = e1["value"] * (c_star["value"] - C) * B * h * np.sqrt(g * h) * h / d
-    rel = (q_cl - q_dem) / q_dem
-    fits["parity"] = {"q_dem": q_dem.tolist(), "q_closure": q_cl.tolist(), "relative_error": rel.tolist(),
-                      "rms_relative_error": float(np.sqrt(np.mean(rel ** 2))), "units": "m^3/s"}
+    if not (reasons["e1"] or reasons["c_star"]):
+        q_dem = alpha * C * U * width * h
+        q_cl = est["e1"][0] * (est["c_star"][0] - C) * width * h * np.sqrt(g * h) * h / d
+        rel = (q_cl - q_dem) / q_dem
+        fits["parity"] = {"q_dem": q_dem.tolist(), "q_closure": q_cl.tolist(), "relative_error": rel.tolist(),
+                          "rms_relative_error": float(np.sqrt(np.mean(rel ** 2))), "units": "m^3/s"}
+    else:
+        fits["parity"] = {"reason": "E1 and C* not fitted", "rms_relative_error": None}
 
     target_w_d = (target_width if target_width else THESIS_CHANNEL_WIDTH) / d
     target_h_d = float(target_depth) if target_depth else float(np.median(h_over_d))
     ratios = ratio_trends(runs, d, target_w_d, target_h_d)
 
-    values = {"c_star": c_star["value"], "e1": e1["value"], "alpha_cu": fits["alpha_cu"]["mean"],
-              "beta_cu": fits["beta_cu"]["mean"], "phi": phi, "d": d, "rho_s": rho_s, "g": g}
-    stderr = {"c_star": c_star.get("stderr"), "e1": e1["stderr"], "alpha_cu": fits["alpha_cu"]["stderr"],
-              "beta_cu": fits["beta_cu"]["stderr"], "phi": phi_se, "d": 0.0, "rho_s": 0.0, "g": 0.0}
+    not_fitted = {k: r for k, r in reasons.items() if r}
+    values = {k: (None if k in not_fitted else est[k][0]) for k in FITTED}
+    stderr = {k: (None if k in not_fitted else est[k][1]) for k in FITTED}
+    values.update(d=d, rho_s=rho_s, g=g)
+    stderr.update(d=0.0, rho_s=0.0, g=0.0)
     data = {"job": runs["job"].tolist(), "verdict": runs["verdict"].tolist(), "slope_deg": slope.tolist(),
             "width_over_d": (width / d).tolist(), "h_over_d": h_over_d.tolist(), "C": C.tolist(),
             "C_stderr": None if sC is None else sC.tolist(), "U": U.tolist(), "Fr": Fr.tolist(),
             "alpha_cu": alpha.tolist(), "beta_cu": beta.tolist(), "X": X.tolist(), "F1": F1.tolist(),
-            "I": inertial.tolist()}
+            "h_over_W": (h / width).tolist(), "tan_slope": np.tan(np.radians(slope)).tolist()}
     for r in ("r_h", "r_U", "r_C"):
         data[r] = _col(runs, r).tolist()
         e = _err(runs, r)
         data[f"{r}_stderr"] = None if e is None else e.tolist()
     closure = {
         "format": FORMAT, "relation": RELATION, "values": values, "units": dict(UNITS), "stderr": stderr,
+        "complete": not not_fitted, "not_fitted": not_fitted,
+        "interval95": {k: est[k][3] for k in FITTED if k not in not_fitted},
+        "dof": {k: est[k][2] for k in FITTED if k not in not_fitted},
+        "covariance": _covariance(est, conc, not_fitted),
+        "validity": {"h_over_d": _range(h_over_d), "Fr": _range(Fr), "width_over_d": _range(width / d),
+                     "slope_deg": _range(slope)},
         "fit_quality": {"n_runs": n, "include_unsteady": bool(include_unsteady),
                         "unsteady_runs": [j for j, v in zip(runs["job"], runs["verdict"]) if v != "steady"],
-                        "left_out": left_out, "fits": fits, "ratios": ratios, "data": data,
-                        "campaign": str(campaign_dir.resolve())},
+                        "left_out": left_out, "fits": fits, "ratios": ratios, "data": data, "campaign": source},
         "runs": runs["job"].tolist(),
     }
-    closure = _clean(closure)
-    if output is not None:
-        output = Path(output)
-        output.parent.mkdir(parents=True, exist_ok=True)
-        write_text(output, json.dumps(closure, indent=1, allow_nan=False) + "\n")
-    return closure
+    return _clean(closure)
 
 
-def ratio_trends(runs, d: float, target_w_d: float, target_h_d: float) -> dict:
-    """r = b0 + b1 ln(W/d) + b2 ln(h/d), with terms only for what the campaign varied."""
-    w_d = _col(runs, "scene.channel.width")
-    h_d = _col(runs, "h_mean") / d
-    regressors = {"ln_width_over_d": (np.log(w_d), math.log(target_w_d)),
-                  "ln_h_over_d": (np.log(h_d), math.log(target_h_d))}
-    used = [k for k, (x, _) in regressors.items() if np.ptp(x) > VARIES]
-    out = {"target": {"width_over_d": target_w_d, "h_over_d": target_h_d, "width_m": target_w_d * d},
-           "sampled": {"width_over_d": [float(w_d.min()), float(w_d.max())],
-                       "h_over_d": [float(h_d.min()), float(h_d.max())]},
-           "terms": used}
-    unconstrained = [k for k in regressors if k not in used and abs(regressors[k][1] - float(np.mean(regressors[k][0])))
-                     > VARIES]
-    n = len(runs)
-    while used and n <= len(used) + 1:      # keep one degree of freedom for the uncertainty
-        unconstrained.append(used.pop())
-    # How far beyond the sampled range the target lies, per variable (1 = inside it).
-    factors = {}
-    for key, (x, xt) in regressors.items():
-        lo, hi = float(np.exp(x.min())), float(np.exp(x.max()))
-        t = math.exp(xt)
-        factors[key.replace("ln_", "")] = t / hi if t > hi else (lo / t if t < lo else 1.0)
-    out["extrapolation_factor"] = factors
-    far = {k: f for k, f in factors.items() if f > 1.5 and f"ln_{k}" in used}
-    for r in ("r_h", "r_U", "r_C"):
-        y = _col(runs, r)
-        X = np.column_stack([np.ones(n)] + [regressors[k][0] for k in used])
-        fit = linear_fit(X, y, _err(runs, r), names=["b0"] + [f"b_{k}" for k in used])
-        entry = {"fit": fit, "mean": _mean_spread(y)}
-        if fit["converged"]:
-            xt = np.array([1.0] + [regressors[k][1] for k in used])
-            cov = np.asarray(fit["covariance"])
-            val = float(xt @ np.array([fit["parameters"][p]["value"] for p in fit["parameters"]]))
-            se_par = float(math.sqrt(max(xt @ cov @ xt, 0.0)))
-            se = math.sqrt(se_par ** 2 + fit["rms_residual"] ** 2)
-            entry["extrapolation"] = {"value": val, "stderr": se, "stderr_parameters": se_par,
-                                      "constrained": not unconstrained,
-                                      "note": _ratio_note(unconstrained, far)}
-        else:
-            entry["extrapolation"] = {"value": None, "stderr": None, "constrained": False, "note": fit["reason"]}
-        out[r] = entry
+def _range(x) -> list[float]:
+    return [float(np.min(x)), float(np.max(x))]
+
+
+def _flow_rate_line(C, F1, n) -> dict:
+    """The line F1 = a + b C and the E1 = -b, C* = -a/b it implies (with their covariance)."""
+    flow = linear_fit(np.column_stack([np.ones(n), C]), F1, None, names=["a", "b"])
+    flow["model"] = "F1 = Q d / (B h^2 sqrt(g h)) = a + b C;  closure: a = E1 C*, b = -E1"
+    if not flow["converged"]:
+        return flow
+    a, b = flow["parameters"]["a"]["value"], flow["parameters"]["b"]["value"]
+    cov = np.asarray(flow["covariance"])
+    if b == 0:
+        flow["fitted"], flow["reason"] = False, "the line is flat (b = 0): no E1, C*"
+        return flow
+    J = np.array([[0.0, -1.0], [-1.0 / b, a / b ** 2]])        # d(E1, C*)/d(a, b)
+    dcov = J @ cov @ J.T
+    tq = flow["t95"]
+    derived = {}
+    for i, (k, v) in enumerate((("e1", -b), ("c_star", -a / b))):
+        se = float(math.sqrt(max(dcov[i, i], 0.0)))
+        derived[k] = {"value": v, "stderr": se, "ci95": [v - tq * se, v + tq * se]}
+    flow["derived"] = derived
+    flow["derived_covariance"] = dcov.tolist()
+    r = check("e1 (flow-rate line)", -b, derived["e1"]["stderr"], flow["dof"], allowed=lambda v: v > 0,
+              allowed_text="> 0") or \
+        check("c_star (flow-rate line)", -a / b, derived["c_star"]["stderr"], flow["dof"],
+              allowed=lambda v: 0.0 < v <= C_STAR_MAX, allowed_text=f"(0, {C_STAR_MAX}]")
+    flow["fitted"], flow["reason"] = r is None, r
+    return flow
+
+
+def _consistency(flow: dict, conc: dict) -> dict:
+    """Do the flow-rate line and the concentration fit tell the same E1 and C*?
+
+    Both come from the same runs (so their errors are correlated and the test is lenient):
+    the difference is compared with the Student-t bound of the two errors combined."""
+    if not (flow.get("derived") and conc.get("converged")):
+        return {"checked": False, "consistent": None, "note": "not both fits converged"}
+    dof = min(flow["dof"], conc["dof"])
+    tq = t_quantile(dof) if dof >= 1 else math.inf
+    out = {"checked": True, "t95": tq}
+    bad = []
+    for k in ("e1", "c_star"):
+        a, b = flow["derived"][k], conc["parameters"][k]
+        comb = math.hypot(a["stderr"], b["stderr"])
+        z = abs(a["value"] - b["value"]) / comb if comb > 0 else (0.0 if a["value"] == b["value"] else math.inf)
+        out[k] = {"flow_rate": a["value"], "concentration": b["value"], "difference": a["value"] - b["value"],
+                  "combined_stderr": comb, "z": z}
+        if z > tq:
+            bad.append(f"{k} {a['value']:.3g} (flow-rate line) against {b['value']:.3g} (concentration fit)")
+    if flow["derived"]["e1"]["value"] <= 0:
+        bad.insert(0, f"the flow-rate line gives E1 = {flow['derived']['e1']['value']:.3g} <= 0")
+    out["consistent"] = not bad
+    out["note"] = "the two fits agree within their intervals" if not bad else \
+        "the flow-rate line and the concentration fit disagree: " + "; ".join(bad)
     return out
 
 
-def _ratio_note(unconstrained, far) -> str:
-    if unconstrained:
-        return ("not constrained: the campaign did not vary " + ", ".join(k.replace("ln_", "") for k in unconstrained)
-                + "; the value assumes no dependence on it")
-    if far:
-        return ("extrapolated " + ", ".join(f"{f:.1f}x beyond the sampled {k}" for k, f in far.items())
-                + ": the log-linear trend is an assumption that far out; the stderr covers only the fit")
-    return "within the campaign's range"
+def _friction(slope, h_over_w, table) -> dict:
+    """tan(slope) = mu_b + mu_w h/W; phi = atan(mu_b) with its t interval, and the gate's verdict."""
+    n = slope.size
+    fric = linear_fit(np.column_stack([np.ones(n), h_over_w]), np.tan(np.radians(slope)), None,
+                      names=["mu_b", "mu_w"])
+    fric["model"] = "tan(slope) = mu_b + mu_w h/W; phi = atan(mu_b) (base), mu_w the side walls' share"
+    arrested = table[table["verdict"] == "arrested"] if "verdict" in table else table.iloc[:0]
+    fric["arrested_slopes"] = sorted(arrested["scene.channel.slope"].astype(float).tolist()) \
+        if "scene.channel.slope" in arrested else []
+    ns = distinct_count(slope)
+    if not fric["converged"]:
+        fric["reason"] = (f"phi: the runs have {ns} distinct slope(s); the friction fit needs at least 3"
+                          if ns < 3 else f"phi: the friction fit failed: {fric['reason']}")
+        fric["fitted"] = False
+        return fric
+    mu = fric["parameters"]["mu_b"]
+    reason = check("mu_b", mu["value"], mu["stderr"], fric["dof"], distinct=ns, needed=3, variable="the slope",
+                   allowed=lambda v: 0.0 < v < MU_MAX, allowed_text=f"(0, {MU_MAX:.3g}) (phi in (0, 60) deg)")
+    lo, hi = mu["ci95"]
+    fric["phi_deg"] = {"value": math.degrees(math.atan(mu["value"])),
+                       "stderr": math.degrees(mu["stderr"] / (1.0 + mu["value"] ** 2)),
+                       "ci95": [math.degrees(math.atan(lo)), math.degrees(math.atan(hi))]}
+    fric["fitted"], fric["reason"] = reason is None, (None if reason is None else "phi: " + reason)
+    return fric
+
+
+def _covariance(est, conc, not_fitted) -> dict:
+    """Covariance of the fitted values: E1 and C* jointly (their fit), the others independent."""
+    names = [k for k in FITTED if k not in not_fitted]
+    m = np.zeros((len(names), len(names)))
+    for i, k in enumerate(names):
+        m[i, i] = est[k][1] ** 2
+    if "e1" in names and "c_star" in names:
+        i, j = names.index("e1"), names.index("c_star")
+        m[i, j] = m[j, i] = np.asarray(conc["covariance"])[0, 1]
+    return {"names": names, "matrix": m.tolist(),
+            "note": "e1 and c_star from one joint fit; the other values from separate fits (covariance 0); "
+                    "phi in deg^2"}
 
 
 def _clean(obj):
@@ -359,56 +355,3 @@ def _clean(obj):
     if isinstance(obj, np.bool_):
         return bool(obj)
     return obj
-
-
-def summary_lines(closure: dict) -> list[str]:
-    """What the CLI prints: the closure's values with stderr, fit quality, ratios and their extrapolation."""
-    v, s, q = closure["values"], closure["stderr"], closure["fit_quality"]
-    fits = q["fits"]
-
-    def pm(key, fmt=".4g"):
-        se = s.get(key)
-        return f"{v[key]:{fmt}}" + (f" +- {se:.2g}" if se else "")
-
-    lines = [f"closure from {q['n_runs']} runs" + (f" ({len(q['unsteady_runs'])} not steady)" if q["unsteady_runs"]
-                                                    else "") + f"; {len(q['left_out'])} left out",
-             f"C* = {pm('c_star')}, E1 = {pm('e1')} (R^2 {_r2(fits['concentration'])}, "
-             f"rms residual {fits['concentration']['rms_residual']:.2g})",
-             f"alpha_cu = {pm('alpha_cu')} (std {fits['alpha_cu']['std'] or 0:.2g}; trend with Fr: "
-             + _trend(fits["alpha_cu"]["trend_with_Fr"], "slope_per_Fr") + f"), beta_cu = {pm('beta_cu')}",
-             f"phi = {pm('phi', '.3g')} deg (tan(slope) vs I: R^2 {_r2(fits['friction'])})"]
-    fr = fits["flow_rate"]
-    if fr.get("derived"):
-        lines.append(f"flow-rate line: E1 = {fr['derived']['e1']['value']:.4g} +- {fr['derived']['e1']['stderr']:.2g}, "
-                     f"C* = {fr['derived']['c_star']['value']:.4g} +- {fr['derived']['c_star']['stderr']:.2g} "
-                     f"(R^2 {_r2(fr)})")
-    ch = fits["c_vs_h_over_d"]
-    if ch["converged"]:
-        lines.append("C(h/d): " + ", ".join(f"{k} = {p['value']:.4g} +- {p['stderr']:.2g}"
-                                            for k, p in ch["parameters"].items()) + f" (R^2 {_r2(ch)})")
-    lines.append(f"parity: closure discharge vs DEM, rms relative error {fits['parity']['rms_relative_error']:.2%}")
-    rt = q["ratios"]
-    tgt = rt["target"]
-    parts = []
-    for r in ("r_h", "r_U", "r_C"):
-        ex = rt[r]["extrapolation"]
-        m = rt[r]["mean"]
-        txt = f"{r}: campaign {m['mean']:.3g} ({m['min']:.3g}-{m['max']:.3g})"
-        if ex["value"] is not None:
-            txt += f", at target {ex['value']:.3g} +- {ex['stderr']:.2g}" + ("" if ex["constrained"] else " (!)")
-        parts.append(txt)
-    lines.append(f"ratios, target W/d = {tgt['width_over_d']:.0f}, h/d = {tgt['h_over_d']:.3g}: " + "; ".join(parts))
-    notes = {rt[r]["extrapolation"]["note"] for r in ("r_h", "r_U", "r_C")} - {"within the campaign's range"}
-    lines += [f"(!) {note}" for note in sorted(notes)]
-    return lines
-
-
-def _r2(fit):
-    return "n/a" if not fit.get("converged") or fit.get("r2") is None else f"{fit['r2']:.3f}"
-
-
-def _trend(fit, key):
-    if not fit.get("converged"):
-        return "not fitted"
-    p = fit["parameters"][key]
-    return f"{p['value']:.3g} +- {p['stderr']:.2g} per unit Fr"

@@ -35,6 +35,9 @@ def register(subparsers) -> None:
                      help="target flow depth in diameters (default: the campaign's median h/d)")
     cal.add_argument("--include-unsteady", action="store_true",
                      help="use sampled runs whose steady test failed (flagged in closure.json)")
+    cal.add_argument("--allow-partial", action="store_true",
+                     help="exit 0 even when some values fail the quality gate (they are written as not fitted; "
+                          "a continuum run then needs them inline in the case's [closure] table)")
     cal.add_argument("--no-figures", action="store_true", help="skip the calibration PNGs")
     cal.set_defaults(handler=_calibrate)
 
@@ -59,7 +62,8 @@ def _run(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from workflows.calibrate import calibrate, summary_lines
+    from workflows.calibrate import calibrate
+    from workflows.calibration_summary import summary_lines
 
     out = args.output or args.campaign_dir / "closure.json"
     closure = calibrate(args.campaign_dir, out, target_width=args.target_width, target_depth=args.target_depth,
@@ -71,6 +75,13 @@ def _calibrate(args) -> int:
     for line in summary_lines(closure):
         print(line)
     print(f"wrote {out}", file=sys.stderr)
+    if closure["not_fitted"]:
+        print(f"granflow: calibrate: {len(closure['not_fitted'])} value(s) not fitted ("
+              + ", ".join(closure["not_fitted"]) + ")" + ("; --allow-partial: a continuum run needs them inline"
+                                                          if args.allow_partial else
+                                                          "; closure.json marks them; use --allow-partial to accept"),
+              file=sys.stderr)
+        return 0 if args.allow_partial else 3
     return 0
 
 

@@ -75,7 +75,7 @@ def check_closure_matches_case(closure_json: Path, case_toml: Path, rtol: float 
                          "case's grains, or remove d from the case")
 
 
-def _uniform_inflow_states(case_data: dict, closure_json: Path) -> dict | None:
+def _uniform_inflow_states(case_data: dict, closure_json: Path, stand_ins: dict | None = None) -> dict | None:
     """Ghost states (Q1, Q2, Q3) of a uniform-flow case's inflow boundaries under ``closure_json``.
 
     The shipped periodic-inflow case holds the uniform flow extended half a cell beyond each end,
@@ -91,7 +91,7 @@ def _uniform_inflow_states(case_data: dict, closure_json: Path) -> dict | None:
     init, grid, bnd = case_data.get("initial", {}), case_data.get("grid", {}), case_data.get("boundary", {})
     if init.get("kind") != "uniform" or not any(isinstance(v, dict) for v in bnd.values()):
         return None
-    cl = Closure.from_json(closure_json)
+    cl = Closure.from_json(closure_json, pinned=stand_ins)
     h, u = float(init.get("h", 0.05)), float(init.get("U", 0.5))
     z0, x_ref = float(init.get("z_b0", 0.0)), float(init.get("x_ref", grid["x_min"]))
     dx = (grid["x_max"] - grid["x_min"]) / grid["cells"]
@@ -103,17 +103,26 @@ def _uniform_inflow_states(case_data: dict, closure_json: Path) -> dict | None:
     return out
 
 
-def _prepare_case(case: Path, dest: Path, closure: Path | None, t_end: float | None) -> Path:
-    """A copy of ``case`` in ``dest``: inflow ghost states consistent with ``closure``, end time capped."""
+def _prepare_case(case: Path, dest: Path, closure: Path | None, t_end: float | None,
+                  stand_ins: dict | None = None) -> Path:
+    """A copy of ``case`` in ``dest``: inflow ghost states consistent with ``closure``, end time capped,
+    and ``stand_ins`` (values the calibration did not fit) given inline in its [closure] table
+    unless the case pins them already."""
     import re
     import tomllib
 
     text = case.read_text()
+    pinned = tomllib.loads(text).get("closure", {})
+    extra = {k: v for k, v in (stand_ins or {}).items() if k not in pinned}
+    if extra:
+        lines = "".join(f"{k} = {v!r}   # stand-in: not fitted by the demo's calibration\n" for k, v in extra.items())
+        m = re.search(r"^\[closure\][ \t]*$", text, flags=re.M)
+        text = (text[:m.end()] + "\n" + lines + text[m.end() + 1:]) if m else text.rstrip("\n") + "\n[closure]\n" + lines
     if t_end is not None:
         m = re.search(r"^t_end\s*=\s*([0-9.eE+-]+)", text, flags=re.M)
         if m and float(m.group(1)) > t_end:
             text = text[:m.start(1)] + repr(t_end) + text[m.end(1):]
-    states = _uniform_inflow_states(tomllib.loads(text), closure) if closure else None
+    states = _uniform_inflow_states(tomllib.loads(text), closure, stand_ins) if closure else None
     if states:
         lines = text.splitlines()
         for i, line in enumerate(lines):
@@ -131,7 +140,8 @@ def _prepare_case(case: Path, dest: Path, closure: Path | None, t_end: float | N
     return out
 
 
-def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], None]) -> tuple[dict, list]:
+def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], None],
+                  stand_ins: dict | None = None) -> tuple[dict, list]:
     """The thesis's granular tests with the calibrated closure; the shallow-water dam break until they exist.
 
     Each case runs as ``granflow continuum run CASE --closure closure.json`` in a child process with a
@@ -144,6 +154,12 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
     cases = granular_cases()
     note = out / "NOTE.md"
     note.unlink(missing_ok=True)
+    if stand_ins:
+        note.write_text("**Partial closure:** the demo's calibration left " + ", ".join(stand_ins) + " not fitted "
+                        "(reasons in closure.json, `not_fitted`); the continuum runs give them inline in each "
+                        "case's [closure] table with the thesis's values ("
+                        + ", ".join(f"{k} = {v:g}" for k, v in stand_ins.items()) + "), as `--allow-partial` "
+                        "requires. These runs show the pipeline, not a calibrated material.\n")
     if not cases:
         reason = "no cases/granular_*.toml found"
         log(f"granular continuum model not available ({reason}): running the shallow-water dam break instead")
@@ -162,7 +178,8 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
             continue
         if with_closure:
             check_closure_matches_case(closure, case)
-        run_case = _prepare_case(case, dest, closure if with_closure else None, QUICK_T_END if quick else None)
+        run_case = _prepare_case(case, dest, closure if with_closure else None, QUICK_T_END if quick else None,
+                                 stand_ins if with_closure else None)
         log(f"continuum {case.stem}" + (f" with {closure.name}" if with_closure else "")
             + (f" (quick: t_end <= {QUICK_T_END} s)" if quick else "") + f", budget {budget:.0f} s")
         argv = [sys.executable, "-m", "workflows.cli", "continuum", "run", str(Path(run_case).resolve()),
@@ -211,7 +228,9 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
              log: Callable[[str], None] | None = None) -> Path:
     from continuum.verification.suite import run_verification
     from continuum.verification.report import write_report as write_verification
-    from workflows.calibrate import calibrate, summary_lines
+    from continuum.models.closures import DEFAULTS
+    from workflows.calibrate import calibrate
+    from workflows.calibration_summary import summary_lines
     from workflows.calibration_figures import plot_calibration
     from workflows.campaign import Campaign, run_campaign
     from workflows.report import write_report
@@ -239,7 +258,14 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
         log("  " + line)
 
     t0 = time.perf_counter()
-    times, failures = run_continuum(closure_path, out / "continuum", quick, log)
+    # A small campaign may leave values not fitted (the quick demo's three runs leave one degree of
+    # freedom to E1, C* and phi): the demo then runs as `calibrate --allow-partial` would, with the
+    # thesis's values inline in the cases, and says so in continuum/NOTE.md and the report.
+    stand_ins = {k: DEFAULTS[k] for k in closure["not_fitted"]}
+    if stand_ins:
+        log("  partial closure: " + ", ".join(closure["not_fitted"]) + " not fitted; the continuum runs use the "
+            "thesis values inline (" + ", ".join(f"{k} = {v:g}" for k, v in stand_ins.items()) + ")")
+    times, failures = run_continuum(closure_path, out / "continuum", quick, log, stand_ins)
     timing.update(times)
     timing["continuum runs"] = time.perf_counter() - t0
 

@@ -152,16 +152,29 @@ def _campaign_section(camp: Path, fig_dir: Path, out: Path) -> list[str]:
 
 
 def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
-    from workflows.calibrate import summary_lines
+    from workflows.calibration_summary import THESIS_VALUES, summary_lines
 
     closure = json.loads(path.read_text())
     pngs = plot_calibration(closure, fig_dir)
     v, s = closure["values"], closure["stderr"]
     md = ["## Calibrated closure", "", f"From `{path.name}` ({closure['relation']}), "
-          f"{len(closure['runs'])} runs.", "", "| value | fitted | stderr | unit |", "|---|---|---|---|"]
+          f"{len(closure['runs'])} runs. Intervals: 95 %, Student t with each fit's degrees of freedom; "
+          "thesis: the values it reports (model-notes).", "",
+          "| value | calibrated | stderr | 95 % interval | dof | thesis | unit |", "|---|---|---|---|---|---|---|"]
+    nf, ci, dof = closure.get("not_fitted", {}), closure.get("interval95", {}), closure.get("dof", {})
     for k, unit in closure["units"].items():
         se = s.get(k)
-        md.append(f"| {k} | {v[k]:.5g} | {'' if not se else f'{se:.2g}'} | {unit} |")
+        th = THESIS_VALUES.get(k)
+        thesis = "" if th is None else th[0] + (f" ± {th[1]:g}" if th[1] else "")
+        if v[k] is None:
+            md.append(f"| {k} | **not fitted**: {nf.get(k, '')} | | | | {thesis} | {unit} |")
+            continue
+        iv = f"[{ci[k][0]:.4g}, {ci[k][1]:.4g}]" if k in ci else ""
+        md.append(f"| {k} | {v[k]:.5g} | {'' if not se else f'{se:.2g}'} | {iv} | {dof.get(k, '')} | {thesis} "
+                  f"| {unit} |")
+    if nf:
+        md += ["", f"**Partial closure:** {', '.join(nf)} did not pass the quality gate (docs/workflows.md); a "
+               "continuum run with this closure needs them inline in the case's [closure] table."]
     md += ["", "```"] + summary_lines(closure) + ["```", ""]
     q = closure["fit_quality"]
     if q.get("unsteady_runs"):
@@ -170,6 +183,8 @@ def _closure_section(path: Path, fig_dir: Path, out: Path) -> list[str]:
     for name, fit in q["fits"].items():
         if isinstance(fit, dict) and "model" in fit:
             txt = f"- **{name}**: `{fit['model']}`; "
+            if fit.get("converged") and fit.get("fitted") is False:
+                txt += f"**refused by the quality gate**: {fit.get('reason')}; "
             if fit.get("converged"):
                 txt += ", ".join(f"{k} = {p['value']:.4g} ± {(p['stderr'] or 0):.2g}" for k, p in fit["parameters"].items())
                 txt += f"; R² = {fmt(fit.get('r2'))}, rms residual {fit['rms_residual']:.2g}, n = {fit['n']}"

@@ -206,12 +206,15 @@ class Case:
         if "file" in table:
             # the file, with the case's own inline values pinned over it: a scene may fix what its
             # physics dictates whatever the calibration says (the compact dam break: alpha_cu = 1)
-            base = Closure.from_json(table.pop("file"))
-            if not table:
-                return base
+            path = table.pop("file")
             pinned = Closure.from_mapping(table)           # validates the pinned keys and values
             values = {k: getattr(pinned, k) for k in table if k != "relation"}
-            note = ", ".join(f"{k} = {v:g} (file: {getattr(base, k):g})" for k, v in values.items())
+            base = Closure.from_json(path, pinned=values)  # pinned values stand in for not-fitted ones
+            if not table:
+                return base
+            raw = json.loads(Path(path).read_text()).get("values", {})
+            note = ", ".join(f"{k} = {v:g} (file: " + ("not fitted" if raw.get(k) is None else f"{raw[k]:g}") + ")"
+                             for k, v in values.items())
             return dataclasses.replace(base, **values, source=f"{base.source}, with the case's {note}")
         return Closure.from_mapping(table, source="inline [closure] table" if table else
                                     "defaults (thesis values, see continuum/models/closures.py)")

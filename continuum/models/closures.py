@@ -114,6 +114,8 @@ class Closure:
     relation: str = "dilatancy"
     source: str = "defaults (thesis values, see continuum/models/closures.py)"
     runs: tuple = field(default_factory=tuple, compare=False)
+    # the ranges of the calibration runs (h_over_d, Fr, width_over_d, slope_deg: [lo, hi]), if known
+    validity: Mapping = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
         for key in UNITS:
@@ -152,14 +154,22 @@ class Closure:
         return {k: float(getattr(self, k)) for k in UNITS}
 
     def to_json_dict(self) -> dict:
-        return {"format": FORMAT, "relation": self.concentration_relation.formula,
-                "values": self.values(), "units": dict(UNITS), "source": self.source,
-                "runs": list(self.runs)}
+        out = {"format": FORMAT, "relation": self.concentration_relation.formula,
+               "values": self.values(), "units": dict(UNITS), "source": self.source,
+               "runs": list(self.runs)}
+        if self.validity:
+            out["validity"] = {k: list(v) for k, v in self.validity.items()}
+        return out
 
     # -- construction ------------------------------------------------------------
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any], source: str = "inline") -> "Closure":
-        """From a closure.json object (with "values"/"units") or a flat inline table."""
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "inline",
+                     pinned: Mapping[str, float] | None = None) -> "Closure":
+        """From a closure.json object (with "values"/"units") or a flat inline table.
+
+        A closure.json value that calibration left not fitted (null, reason under "not_fitted")
+        is refused unless ``pinned`` (the case's inline values) gives it."""
+        validity: Mapping = {}
         if "values" in data:
             fmt = data.get("format", FORMAT)
             if fmt != FORMAT:
@@ -185,6 +195,15 @@ class Closure:
             relation = data.get("relation", "dilatancy")
             runs = tuple(str(r) for r in data.get("runs", ()))
             flat = dict(values)
+            not_fitted = data.get("not_fitted") or {}
+            for k in UNITS:
+                if flat[k] is None and k in (pinned or {}):
+                    flat[k] = pinned[k]
+                elif flat[k] is None:
+                    why = not_fitted.get(k, "no value")
+                    raise CaseError(f"closure.values.{k} is not fitted in {source} ({why}); give {k} inline in "
+                                    "the case's [closure] table to run with it")
+            validity = data.get("validity") or {}
         else:
             flat = dict(data)
             relation = flat.pop("relation", "dilatancy")
@@ -202,10 +221,11 @@ class Closure:
         for k, v in flat.items():
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise CaseError(f"closure.{k} = {v!r} must be a finite number; allowed: {RANGES[k]}")
-        return cls(**{k: float(flat[k]) for k in UNITS}, relation=relation, source=source, runs=runs)
+        return cls(**{k: float(flat[k]) for k in UNITS}, relation=relation, source=source, runs=runs,
+                   validity={str(k): tuple(float(x) for x in v) for k, v in validity.items()})
 
     @classmethod
-    def from_json(cls, path: str | Path) -> "Closure":
+    def from_json(cls, path: str | Path, pinned: Mapping[str, float] | None = None) -> "Closure":
         path = Path(path)
         if not path.is_file():
             raise CaseError(f"closure file {str(path)!r} does not exist")
@@ -215,7 +235,7 @@ class Closure:
             raise CaseError(f"closure file {str(path)!r} is not valid JSON: {exc.msg} (line {exc.lineno})") from None
         if not isinstance(data, Mapping) or "values" not in data:
             raise CaseError(f"closure file {str(path)!r} has no \"values\" table; see docs/contracts.md")
-        return cls.from_mapping(data, source=str(path))
+        return cls.from_mapping(data, source=str(path), pinned=pinned)
 
     def write_json(self, path: str | Path) -> Path:
         return write_text(path, json.dumps(self.to_json_dict(), indent=2))
