@@ -281,13 +281,13 @@ def _consistency(flow: dict, conc: dict) -> dict:
 
     Both come from the same runs (so their errors are correlated and the test is lenient):
     the difference is compared with the Student-t bound of the two errors combined."""
-    if not (flow.get("derived") and conc.get("converged")):
-        return {"checked": False, "consistent": None, "note": "not both fits converged"}
-    dof = min(flow["dof"], conc["dof"])
-    tq = t_quantile(dof) if dof >= 1 else math.inf
-    out = {"checked": True, "t95": tq}
+    if not flow.get("derived"):
+        return {"checked": False, "consistent": None, "note": "the flow-rate line gave no E1, C*"}
     bad = []
-    for k in ("e1", "c_star"):
+    out = {"checked": True}
+    for k in ("e1", "c_star") if conc.get("converged") else ():
+        tq = t_quantile(min(flow["dof"], conc["dof"]))
+        out["t95"] = tq
         a, b = flow["derived"][k], conc["parameters"][k]
         comb = math.hypot(a["stderr"], b["stderr"])
         z = abs(a["value"] - b["value"]) / comb if comb > 0 else (0.0 if a["value"] == b["value"] else math.inf)
@@ -297,6 +297,8 @@ def _consistency(flow: dict, conc: dict) -> dict:
             bad.append(f"{k} {a['value']:.3g} (flow-rate line) against {b['value']:.3g} (concentration fit)")
     if flow["derived"]["e1"]["value"] <= 0:
         bad.insert(0, f"the flow-rate line gives E1 = {flow['derived']['e1']['value']:.3g} <= 0")
+    if not conc.get("converged"):
+        bad.append(f"the concentration fit gave no E1, C* ({conc.get('reason')})")
     out["consistent"] = not bad
     out["note"] = "the two fits agree within their intervals" if not bad else \
         "the flow-rate line and the concentration fit disagree: " + "; ".join(bad)

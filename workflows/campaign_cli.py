@@ -17,11 +17,20 @@ def register(subparsers) -> None:
     run.add_argument("campaign", type=Path, help="campaign TOML file")
     run.add_argument("--out", type=Path, required=True, help="campaign folder")
     run.add_argument("--workers", type=int, default=2, help="jobs at a time (default 2)")
-    run.add_argument("--executor", choices=("local", "dask", "mpi"), default="local",
-                     help="local process pool (default), dask.distributed, or mpi4py.futures")
-    run.add_argument("--scheduler", help="dask only: address of a running scheduler (default: a LocalCluster)")
+    run.add_argument("--executor", choices=("local", "dask"), default="local",
+                     help="local process pool (default) or dask.distributed")
+    run.add_argument("--scheduler", help="dask only: address of a running scheduler whose workers you started "
+                                         "(default: a LocalCluster)")
     run.add_argument("--retry-failed", action="store_true", help="run failed jobs again")
     run.set_defaults(handler=_run)
+
+    status = group.add_parser("status", help="jobs by state, failures with reasons, time used and left",
+                              description="Read DIR's job folders (nothing is run): jobs by state, failed jobs "
+                                          "with their reasons, jobs claimed by a running driver, time used and "
+                                          "an estimate of the time left.")
+    status.add_argument("folder", type=Path, metavar="DIR", help="campaign folder")
+    status.add_argument("--workers", type=int, default=1, help="workers assumed for the time-left estimate")
+    status.set_defaults(handler=_status)
 
     cal = subparsers.add_parser(
         "calibrate", help="fit the closure relations to a campaign's coefficients; writes closure.json",
@@ -57,7 +66,20 @@ def _run(args) -> int:
                        address=args.scheduler, retry_failed=args.retry_failed)
     states = [job_state(run.out / "jobs" / j)["status"] for j in run.jobs]
     print(f"{len(states)} jobs: {states.count('done')} done, {states.count('failed')} failed, "
-          f"{states.count('pending')} pending; results: {run.results}")
+          f"{states.count('pending')} pending" + (f" ({len(run.elsewhere)} running under another driver)"
+                                                  if run.elsewhere else "") + f"; results: {run.results}")
+    if run.failed:
+        print(f"granflow: campaign: {len(run.failed)} job(s) failed: "
+              + "; ".join(f"{j}: {r}" for j, r in list(run.failed.items())[:3]), file=sys.stderr)
+        return 1
+    return 0
+
+
+def _status(args) -> int:
+    from workflows.campaign_status import campaign_status, status_lines
+
+    for line in status_lines(campaign_status(args.folder, workers=args.workers)):
+        print(line)
     return 0
 
 

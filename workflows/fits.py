@@ -101,15 +101,25 @@ def fit_concentration(X, C, sigma=None, c_star_max: float = 2.0) -> dict:
         return cs * e1 / (e1 + x)
 
     try:
-        popt, pcov = curve_fit(model, X, C, p0=(e1_0, min(float(np.max(C)) * 1.05, c_star_max)), sigma=sigma,
+        popt, _ = curve_fit(model, X, C, p0=(e1_0, min(float(np.max(C)) * 1.05, c_star_max)), sigma=sigma,
                                bounds=([1e-12, 0.0], [np.inf, c_star_max]), maxfev=20000)
     except (RuntimeError, ValueError) as exc:
         return {"converged": False, "reason": f"least squares failed: {exc}", "n": n}
-    if not np.all(np.isfinite(pcov)):
-        return {"converged": False, "reason": "E1 and C* not determined by the data (infinite covariance)", "n": n}
+    # The covariance from the analytic Jacobian, not curve_fit's pseudo-inverse: where the data do
+    # not determine a parameter (E1 far above every X, so C is flat) the pseudo-inverse drops the
+    # null direction and reports a tiny error; here that shows as a singular sensitivity matrix.
+    e1, cs = popt
     w = np.ones(n) if sigma is None else 1.0 / np.asarray(sigma, float) ** 2
-    out = _quality(["e1", "c_star"], popt, pcov, C, C - model(X, *popt), w, n, n - 2)
-    cov = np.asarray(pcov)
+    jac = np.column_stack([cs * X / (e1 + X) ** 2, e1 / (e1 + X)]) * np.sqrt(w)[:, None]
+    sv = np.linalg.svd(jac * popt[None, :], compute_uv=False)      # sensitivities to relative changes
+    if not (np.all(np.isfinite(sv)) and sv[-1] > 1e-8 * sv[0]):
+        return {"converged": False, "n": n, "reason": "E1 and C* not determined by the data (C barely depends "
+                "on one of them over these X: singular sensitivity)"}
+    resid = C - model(X, *popt)
+    cov = np.linalg.inv(jac.T @ jac) * (float(np.sum(w * resid ** 2)) / (n - 2) if n > 2 else np.inf)
+    if not np.all(np.isfinite(cov)):
+        return {"converged": False, "reason": "E1 and C* not determined by the data (infinite covariance)", "n": n}
+    out = _quality(["e1", "c_star"], popt, cov, C, resid, w, n, n - 2)
     out["correlation"] = float(cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])) if cov[0, 0] > 0 and cov[1, 1] > 0 \
         else None
     out["at_bound"] = [k for k, v, lo, hi in zip(["e1", "c_star"], popt, [1e-12, 0.0], [np.inf, c_star_max])

@@ -13,16 +13,19 @@ TRUTH = {"e1": 0.025, "c_star": 0.6, "alpha_cu": 0.663, "beta_cu": 1.0, "mu_b": 
 
 
 def synthetic_runs(seed: int, n: int = 6, *, truth=TRUTH, sigma_c=0.01, sigma_alpha=0.02, sigma_beta=0.03,
-                   sigma_tan=0.01, x_range=(0.004, 0.12), slopes=None, widths=(10.0, 20.0), d=1e-3):
-    """n runs; X = alpha Fr d/h spread over ``x_range`` (log-spaced), h/d over 5-15, widths alternating;
-    the slope follows tan(slope) = mu_b + mu_w h/W + noise unless ``slopes`` fixes it."""
+                   sigma_tan=0.01, x_range=(0.004, 0.12), slopes=None, widths=(10.0, 20.0), d=1e-3, h_d=None,
+                   concentration=None):
+    """n runs; X = alpha Fr d/h spread over ``x_range`` (log-spaced), h/d over 5-15 in random order (or
+    ``h_d``), widths alternating; C from the closure (or ``concentration(X)``) plus noise; the slope
+    follows tan(slope) = mu_b + mu_w h/W + noise unless ``slopes`` fixes it."""
     rng = np.random.default_rng(seed)
     X = np.geomspace(*x_range, n)
-    h_d = np.linspace(5.0, 15.0, n)[rng.permutation(n)]
+    h_d = np.linspace(5.0, 15.0, n)[rng.permutation(n)] if h_d is None else np.asarray(h_d, float)
     w_d = np.resize(np.asarray(widths, float), n)
     alpha = truth["alpha_cu"] + sigma_alpha * rng.standard_normal(n)
     beta = truth["beta_cu"] + sigma_beta * rng.standard_normal(n)
-    C = truth["c_star"] * truth["e1"] / (truth["e1"] + X) + sigma_c * rng.standard_normal(n)
+    C = truth["c_star"] * truth["e1"] / (truth["e1"] + X) if concentration is None else concentration(X)
+    C = C + sigma_c * rng.standard_normal(n)
     h = h_d * d
     Fr = X * h / (alpha * d)
     U = Fr * np.sqrt(G * h)

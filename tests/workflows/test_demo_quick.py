@@ -5,7 +5,11 @@ from __future__ import annotations
 
 import json
 
-from continuum.models.closures import Closure
+import pytest
+
+from continuum.errors import CaseError
+
+from continuum.models.closures import DEFAULTS, Closure
 from workflows.campaign import read_results
 from workflows.cli import main
 
@@ -24,15 +28,31 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
     for name in ("c_vs_h_over_d", "flow_rate", "concentration", "friction"):
         assert fits[name]["converged"], name
         assert all(p["stderr"] is None or p["stderr"] >= 0 for p in fits[name]["parameters"].values())
-    assert len(fits["parity"]["q_dem"]) == 3
+    assert fits["parity"]["rms_relative_error"] is None          # no parity without E1 and C*
     for r in ("r_h", "r_U", "r_C"):
         assert closure["fit_quality"]["ratios"][r]["extrapolation"]["value"] is not None
-    loaded = Closure.from_json(out / "closure.json")    # the continuum model's reader accepts it
-    assert loaded.d == 0.75e-3 and loaded.e1 == closure["values"]["e1"]
+    # Three runs leave one degree of freedom to E1, C* and phi: not fitted, with reasons; the demo
+    # runs the continuum cases with the thesis's values inline and says so.
+    assert not closure["complete"] and {"e1", "c_star", "phi"} <= set(closure["not_fitted"])
+    assert all("degree(s) of freedom" in r for r in closure["not_fitted"].values())
+    with pytest.raises(CaseError, match="is not fitted"):
+        Closure.from_json(out / "closure.json")
+    stand_ins = {k: DEFAULTS[k] for k in closure["not_fitted"]}
+    loaded = Closure.from_json(out / "closure.json", pinned=stand_ins)   # the continuum reader, values given
+    assert loaded.d == 0.75e-3 and loaded.alpha_cu == closure["values"]["alpha_cu"]
+    case_text = (out / "continuum" / "granular_dam_break" / "case.toml").read_text()
+    assert "stand-in: not fitted" in case_text
+    assert "Partial closure" in (out / "continuum" / "NOTE.md").read_text()
+    # `granflow calibrate` refuses the partial closure unless --allow-partial
+    args = ["calibrate", str(out / "campaign"), "-o", str(tmp_path / "c.json"), "--include-unsteady", "--no-figures"]
+    assert main(args) == 3
+    assert main(args + ["--allow-partial"]) == 0
     text = report.read_text()
     for section in ("## DEM campaign", "## Calibrated closure", "## Continuum runs", "## Verification", "## Run times"):
         assert section in text
-    for png in ("calibration_fits.png", "calibration_parity.png", "calibration_ratios.png"):
+    assert "**Partial closure:**" in text and "| e1 | **not fitted**" in text
+    for png in ("calibration_fits.png", "calibration_parity.png", "calibration_ratios.png", "calibration_residuals.png",
+                "calibration_ellipse.png"):
         assert (out / "report" / "figures" / png).stat().st_size > 1000
     assert (out / "verification" / "report.md").exists()
     # The report is a function of the files: deleted and rebuilt, it reads the same.

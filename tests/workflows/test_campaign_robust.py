@@ -1,0 +1,119 @@
+"""Real tiny campaigns under the failures users meet: a job's process killed with SIGKILL, an
+executor's worker killed (the pool rebuilt), changed analysis options, two campaign files in one
+folder, a second driver on the same folder, a job over its wall-time limit."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+
+from workflows.campaign import Campaign, job_state, read_results, run_campaign
+from workflows.cli import main
+from workflows.job_lock import claim, read_claim, release
+from workflows.jobs import run_job
+
+
+def _attempts(job) -> int:
+    p = job / "attempts.jsonl"
+    return len(p.read_text().splitlines()) if p.exists() else 0
+
+
+def _wait(cond, timeout=180.0, what=""):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if cond():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_killed_job_process_fails_alone_and_a_lost_worker_rebuilds_the_pool(campaign_file, tmp_path):
+    path = campaign_file('"channel.slope" = [27.0, 29.0, 31.0]')
+    out = tmp_path / "out"
+    jobs = [out / "jobs" / s.id for s in Campaign.from_toml(path).scenes()]
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(run=run_campaign(Campaign.from_toml(path), out, workers=2,
+                                                                         log=lambda m: None)))
+    thread.start()
+    try:
+        running = lambda: [j for j in jobs if (read_claim(j) or {}).get("worker_pid")]  # noqa: E731
+        _wait(lambda: len(running()) == 2, what="two jobs running")
+        a, b = running()
+        time.sleep(1.0)
+        os.kill(read_claim(a)["worker_pid"], signal.SIGKILL)      # the job's own process (LAMMPS inside)
+        _wait(lambda: job_state(a)["status"] == "failed", what="the killed job recorded")
+        os.kill(read_claim(b)["pid"], signal.SIGKILL)             # the executor's worker process itself
+    finally:
+        thread.join(timeout=300)
+    run = box["run"]
+    assert run.failed == {a.name: "job process killed by signal SIGKILL"}
+    assert sorted(run.done) == sorted(j.name for j in jobs if j != a)
+    assert _attempts(b) == 2                                  # lost with its worker, run again on the new pool
+    assert all(job_state(j)["status"] == "done" for j in jobs if j != a)
+    assert not any((j / "claim.json").exists() for j in jobs)
+
+
+def test_changed_analysis_reruns_only_the_analysis_and_campaigns_share_a_folder(campaign_file, tmp_path, capsys):
+    out = tmp_path / "out"
+    first = campaign_file('"channel.slope" = [28.0]', name="a")
+    run_campaign(Campaign.from_toml(first), out, workers=1, log=lambda m: None)
+    job = out / "jobs" / Campaign.from_toml(first).scenes()[0].id
+    run_record = (job / "run" / "run.json").read_text()
+    key = job_state(job)["analysis_key"]
+    # the same scene, other analysis options: the job is run again, its LAMMPS run is not
+    first.write_text(first.read_text().replace("blocks = 2", "blocks = 3"))
+    again = run_campaign(Campaign.from_toml(first), out, workers=1, log=lambda m: None)
+    state = job_state(job)
+    assert again.done == [job.name] and state["run_reused"] and state["analysis_key"] != key
+    assert state["analysis_options"] == {"blocks": 3}
+    assert (job / "run" / "run.json").read_text() == run_record
+    # unchanged: skipped
+    assert run_campaign(Campaign.from_toml(first), out, workers=1, log=lambda m: None).skipped == [job.name]
+    # a second campaign file into the same folder: both campaigns' jobs in results.csv
+    second = tmp_path / "b.toml"
+    second.write_text(first.read_text().replace('name = "a"', 'name = "b"').replace("28.0", "30.0"))
+    run_campaign(Campaign.from_toml(second), out, workers=1, log=lambda m: None)
+    table = read_results(out)
+    assert sorted(table["campaign"]) == ["a", "b"] and (table["status"] == "done").all()
+    capsys.readouterr()
+    assert main(["campaign", "status", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "2 jobs of campaign(s) a, b: 2 done, 0 failed, 0 running, 0 pending" in printed
+    assert "time left ~0 s" in printed
+
+
+def test_a_job_claimed_by_a_live_driver_is_not_run_and_a_stale_claim_is_taken(tmp_path):
+    job = tmp_path / "job"
+    job.mkdir()
+    other = subprocess.Popen(["sleep", "60"])
+    try:
+        (job / "claim.json").write_text(json.dumps({"host": os.uname().nodename, "pid": other.pid,
+                                                    "start": time.time(), "heartbeat": time.time()}))
+        state = run_job(str(job))
+        assert state["status"] == "claimed" and str(other.pid) in state["reason"]
+        assert _attempts(job) == 0 and not (job / "job.json").exists()
+    finally:
+        other.kill()
+        other.wait()
+    held = claim(job)                       # its process is gone: stale, taken over
+    assert held is not None and held["pid"] == os.getpid()
+    assert claim(job) is None or read_claim(job)["pid"] == os.getpid()
+    release(job)
+    assert not (job / "claim.json").exists()
+
+
+def test_max_wall_time_fails_the_job_and_the_exit_status_says_so(campaign_file, tmp_path, capsys):
+    path = campaign_file('"channel.slope" = [28.0]')
+    path.write_text(path.read_text() + "\n[run]\nmax_wall_time = 1.5\n")
+    out = tmp_path / "out"
+    capsys.readouterr()
+    assert main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "1 job(s) failed" in err and "exceeded run.max_wall_time = 1.5 s" in err
+    job = out / "jobs" / Campaign.from_toml(path).scenes()[0].id
+    assert job_state(job)["status"] == "failed"
+    assert main(["campaign", "status", str(out)]) == 0
+    assert "exceeded run.max_wall_time" in capsys.readouterr().out

@@ -1,0 +1,100 @@
+"""A job's state and its supervisor: ``run_job`` runs in an executor's worker.
+
+The supervisor claims the job (workflows.job_lock), starts ``python -m workflows.job_worker``
+for the work itself, refreshes the claim while it runs, kills it when it exceeds the
+campaign's ``run.max_wall_time``, and turns a process that died (signal or exit code) into a
+failed job.json with that reason. So one job's crash never breaks the executor's pool.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from granflow_io import write_text
+from workflows.job_lock import HEARTBEAT, claim, heartbeat, read_claim, release
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def analysis_key(options: dict) -> str:
+    """The identity of a job's analysis: changed options mean a new analysis (not a new run)."""
+    return hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def job_state(job_dir: Path) -> dict:
+    """{"status": "done" | "failed" | "pending", ...} from the job's files only."""
+    marker = Path(job_dir) / "job.json"
+    if not marker.exists():
+        return {"status": "pending"}
+    try:
+        return json.loads(marker.read_text())
+    except ValueError:
+        return {"status": "pending"}
+
+
+def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall_time: float | None = None) -> dict:
+    """Run one job to its products (in a worker process). Never raises for a failing job: the
+    failure is recorded in job.json and returned. A job another driver holds is left alone
+    (``{"status": "claimed"}``)."""
+    job = Path(job_dir).resolve()
+    analysis = dict(analysis or {})
+    key = analysis_key(analysis)
+    if claim(job) is None:
+        held = read_claim(job) or {}
+        return {"status": "claimed", "job": job.name,
+                "reason": f"claimed by {held.get('host')} pid {held.get('pid')} (another driver)"}
+    try:
+        state = job_state(job)
+        if state["status"] in ("done", "failed") and state.get("analysis_key") == key:
+            return state                                   # finished by another driver meanwhile
+        t0 = time.time()
+        with (job / "attempts.jsonl").open("a") as fh:     # the audit trail of "no job run twice"
+            fh.write(json.dumps({"start": t0, "pid": os.getpid(), "host": socket.gethostname()}) + "\n")
+        argv = [sys.executable, "-m", "workflows.job_worker", str(job), "--ranks", str(ranks),
+                "--analysis", json.dumps(analysis), "--analysis-key", key, "--parent", str(os.getpid())]
+        with (job / "worker.log").open("a") as log:
+            # its own process group: a timeout kills the job's mpiexec and ranks with it
+            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, process_group=0)
+            heartbeat(job, worker_pid=proc.pid)
+            timed_out = False
+            while True:
+                try:
+                    proc.wait(timeout=HEARTBEAT if max_wall_time is None else
+                              max(0.05, min(HEARTBEAT, t0 + max_wall_time - time.time())))
+                    break
+                except subprocess.TimeoutExpired:
+                    if max_wall_time is not None and time.time() - t0 >= max_wall_time:
+                        timed_out = True
+                        _kill_group(proc)
+                        proc.wait()
+                        break
+                    heartbeat(job, worker_pid=proc.pid)
+        state = job_state(job)
+        if timed_out or proc.returncode != 0 or state.get("analysis_key") != key:
+            rc = proc.returncode
+            if timed_out:
+                reason = f"exceeded run.max_wall_time = {max_wall_time:g} s (killed after {time.time() - t0:.0f} s)"
+            elif rc is not None and rc < 0:
+                reason = f"job process killed by signal {signal.Signals(-rc).name}"
+            else:
+                reason = f"job process exited with code {rc} before writing job.json (log: worker.log)"
+            state = {"status": "failed", "reason": reason, "job": job.name, "wall_time": time.time() - t0,
+                     "finished": time.time(), "analysis_key": key, "analysis_options": analysis}
+            write_text(job / "job.json", json.dumps(state, indent=1, sort_keys=True))
+        return state
+    finally:
+        release(job)
+
+
+def _kill_group(proc) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
