@@ -9,7 +9,7 @@ STAMP  := $(VENV)/.granflow-installed
 
 $(STAMP): requirements.txt pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt -e '.[test]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt -e '.[test,cluster]'
 	touch $(STAMP)
 
 demo: $(STAMP)
