@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 
-def register(subparsers) -> None:
+def register(subparsers):
+    """Add ``granflow continuum ...``; returns the ``run`` parser (workflows adds --samples to it)."""
     top = subparsers.add_parser("continuum", help="1D depth-averaged finite volume solver")
     group = top.add_subparsers(dest="continuum_command", required=True, metavar="CONTINUUM_COMMAND")
 
@@ -29,6 +30,7 @@ def register(subparsers) -> None:
     eigen.add_argument("--out", type=Path, required=True, help="output folder for eigen.md, eigen.csv, PNG")
     eigen.add_argument("--closure", type=Path, default=None, help="closure.json (default: the thesis values)")
     eigen.set_defaults(handler=_eigen)
+    return run
 
 
 def _run(args) -> int:

@@ -11,7 +11,7 @@ import sys
 
 from continuum import cli as continuum_cli
 from dem import cli as dem_cli
-from workflows import campaign_cli, demo_cli
+from workflows import campaign_cli, demo_cli, ensemble_cli
 
 # Expected failures: bad input (ValueError and its subclasses carry a one-line
 # message naming the field, the value and what is allowed), missing files, and
@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     dem_cli.register(sub)
-    continuum_cli.register(sub)
+    ensemble_cli.extend(continuum_cli.register(sub))   # --samples N --seed S: the closure's uncertainty
     campaign_cli.register(sub)
     demo_cli.register(sub)
     return parser
