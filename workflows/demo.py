@@ -36,6 +36,9 @@ GRANULAR_CASES = ("granular_dam_break", "granular_uniform")
 CASE_BUDGET = 300.0          # s of wall time per continuum case (full demo)
 QUICK_CASE_BUDGET = 60.0     # s (quick demo; an overrun is reported, not fatal, as in the full demo)
 QUICK_T_END = 0.1            # s of simulated time (one forcing period), the quick demo's cap
+# The dam break also runs as an ensemble of closures drawn from the calibration's covariance
+# (`continuum run --samples`): its run-out and deposit slope get a 5-95 % band in the report.
+ENSEMBLE_CASE, ENSEMBLE_SAMPLES, QUICK_ENSEMBLE_SAMPLES, ENSEMBLE_SEED = "granular_dam_break", 30, 4, 1
 
 
 def _log_default(message: str) -> None:
@@ -185,6 +188,9 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
         argv = [sys.executable, "-m", "workflows.cli", "continuum", "run", str(Path(run_case).resolve()),
                 "--out", str(dest.resolve()), "--no-plots"] + \
             (["--closure", str(Path(closure).resolve())] if with_closure else [])
+        if with_closure and case.stem == ENSEMBLE_CASE:
+            argv += ["--samples", str(QUICK_ENSEMBLE_SAMPLES if quick else ENSEMBLE_SAMPLES),
+                     "--seed", str(ENSEMBLE_SEED), "--workers", "2"]
         t0 = time.perf_counter()
         dest.mkdir(parents=True, exist_ok=True)
         with (dest / "run.log").open("w") as fh:

@@ -244,11 +244,55 @@ def _continuum_section(cont: Path, fig_dir: Path, out: Path) -> list[str]:
         md += [f"### {case}", "", "| " + " | ".join(info) + " |", "|" + "---|" * len(info),
                "| " + " | ".join(str(v) for v in info.values()) + " |", ""]
         md += _deposit_table(sol.parent / "summary.json")
+        md += _ensemble_table(sol.parent / "ensemble.json")
+        if (sol.parent / "ensemble.h5").exists():
+            band = _ensemble_figure(sol.parent / "ensemble.h5", sol, fig_dir / f"continuum_{case}_band.png")
+            md += [f"![{case} band]({_rel(band, out)})", ""]
         md += [f"![{case}]({_rel(png, out)})", ""]
     note = cont / "NOTE.md"
     if note.exists():
         md += [note.read_text(), ""]
     return md
+
+
+def _ensemble_table(path: Path) -> list[str]:
+    """The deposit's spread over closures drawn from the calibration (``continuum run --samples``)."""
+    if not path.exists():
+        return []
+    e = json.loads(path.read_text())
+    md = [f"Closure uncertainty: {e['finished']} runs with closures drawn from closure.json's covariance "
+          f"(seed {e['seed']}; drawn: {', '.join(e['drawn']) or 'nothing'}; pinned by the case: "
+          f"{', '.join(e['pinned']) or 'none'}; draws clipped to the physical ranges: "
+          f"{sum(e['clipped'].values())}).", "", "| deposit | nominal | mean | 5 % | 95 % | unit |",
+          "|---|---|---|---|---|---|"]
+    for name, d in e["deposit"].items():
+        if "mean" in d:
+            md.append(f"| {name} | {fmt(d['nominal'])} | {d['mean']:.4g} | {d['p05']:.4g} | {d['p95']:.4g} | "
+                      f"{e['units'][name]} |")
+    if len(e["drawn"]) < 3:
+        md.append("")
+        md.append("(Values not fitted by the calibration, or pinned by the case, are not drawn: the band shows only "
+                  "the uncertainty of the drawn ones.)")
+    return md + [""]
+
+
+def _ensemble_figure(ens: Path, sol: Path, png: Path) -> Path:
+    """The free surface of the last snapshot: nominal run, sample mean and 5-95 % band."""
+    import h5py
+
+    plt = pyplot()
+    with h5py.File(ens, "r") as f, h5py.File(sol, "r") as g:
+        x, t = f["x"][...], f["t"][...]
+        lo, hi, mean, nominal = f["eta_p05"][-1], f["eta_p95"][-1], f["eta_mean"][-1], g["eta"][-1]
+        n = int(f.attrs["samples"])
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    ax.fill_between(x, lo, hi, color="C0", alpha=0.3, lw=0, label=f"5-95 % over {n} closures")
+    ax.plot(x, mean, "C0--", lw=1, label="sample mean")
+    ax.plot(x, nominal, "k-", lw=1, label="calibrated values")
+    ax.set(xlabel="x (m)", ylabel="free surface eta (m)", title=f"deposit at t = {t[-1]:.3g} s")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_and_close(fig, png)
 
 
 def _verification_section(ver: Path, fig_dir: Path, out: Path) -> list[str]:

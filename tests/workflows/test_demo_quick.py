@@ -43,6 +43,8 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
     case_text = (out / "continuum" / "granular_dam_break" / "case.toml").read_text()
     assert "stand-in: not fitted" in case_text
     assert "Partial closure" in (out / "continuum" / "NOTE.md").read_text()
+    ens = json.loads((out / "continuum" / "granular_dam_break" / "ensemble.json").read_text())
+    assert ens["finished"] == 4 and ens["drawn"] == ["beta_cu"]       # alpha_cu pinned, the rest stand-ins
     # `granflow calibrate` refuses the partial closure unless --allow-partial
     args = ["calibrate", str(out / "campaign"), "-o", str(tmp_path / "c.json"), "--include-unsteady", "--no-figures"]
     assert main(args) == 3
@@ -51,6 +53,7 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
     for section in ("## DEM campaign", "## Calibrated closure", "## Continuum runs", "## Verification", "## Run times"):
         assert section in text
     assert "**Partial closure:**" in text and "| e1 | **not fitted**" in text
+    assert "Closure uncertainty: 4 runs" in text and "| run_out_m |" in text
     for png in ("calibration_fits.png", "calibration_parity.png", "calibration_ratios.png", "calibration_residuals.png",
                 "calibration_ellipse.png"):
         assert (out / "report" / "figures" / png).stat().st_size > 1000
