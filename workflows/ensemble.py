@@ -55,17 +55,24 @@ def draw_closures(closure: dict, samples: int, seed: int, pinned=()) -> tuple[li
 
 
 def _run_one(case: str, closure: str, out: str) -> dict:
-    """One continuum run in a worker: the plain ``granflow continuum run`` (exit code and summary)."""
+    """One continuum run in a worker: the plain ``continuum run`` handler (exit code and summary)."""
+    import argparse
     import contextlib
     import io
 
-    from workflows.cli import main
+    from continuum import cli as continuum_cli
 
-    err = io.StringIO()
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
-        code = main(["continuum", "run", case, "--closure", closure, "--out", out, "--no-plots"])
+    parser = argparse.ArgumentParser(prog="granflow")
+    continuum_cli.register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["continuum", "run", case, "--closure", closure, "--out", out, "--no-plots"])
+    error = []
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        try:
+            code = int(args.handler(args) or 0)
+        except (ValueError, OSError, RuntimeError) as exc:    # the failures `granflow` reports in one line
+            code, error = 2, [f"{type(exc).__name__}: {str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"]
     summary = Path(out) / "summary.json"
-    return {"out": out, "code": code, "error": err.getvalue().strip().splitlines()[-1:] if code else [],
+    return {"out": out, "code": code, "error": error,
             "summary": json.loads(summary.read_text()) if code == 0 and summary.exists() else None}
 
 

@@ -60,8 +60,9 @@ def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall
         argv = [sys.executable, "-m", "workflows.job_worker", str(job), "--ranks", str(ranks),
                 "--analysis", json.dumps(analysis), "--analysis-key", key, "--parent", str(os.getpid())]
         with (job / "worker.log").open("a") as log:
-            # its own process group: a timeout kills the job's mpiexec and ranks with it
-            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, process_group=0)
+            # its own session and process group: a timeout kills the job's mpiexec and ranks with it
+            # (a killed supervisor takes the child with it through PR_SET_PDEATHSIG, job_worker)
+            proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
             heartbeat(job, worker_pid=proc.pid)
             timed_out = False
             while True:
