@@ -215,7 +215,8 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
             with note.open("a") as fh:
                 fh.write(f"\n**FAILED:** {failures[-1]}; log in `{case.stem}/run.log`\n")
             continue
-        summary = _json_tail((dest / "run.log").read_text())
+        summary = json.loads((dest / "summary.json").read_text()) if (dest / "summary.json").exists() else \
+            _json_tail((dest / "run.log").read_text())
         log(f"  {case.stem}: {summary.get('steps')} steps, {summary.get('wall_time_s')} s solver wall time, "
             f"conservation error {summary.get('conservation_error')}")
         times[f"continuum {case.stem}"] = elapsed
