@@ -17,9 +17,10 @@ def register(subparsers) -> None:
     run.add_argument("campaign", type=Path, help="campaign TOML file")
     run.add_argument("--out", type=Path, required=True, help="campaign folder")
     run.add_argument("--workers", type=int, default=2, help="jobs at a time (default 2)")
-    run.add_argument("--executor", choices=("local", "dask", "mpi"), default="local",
-                     help="local process pool (default), dask.distributed, or mpi4py.futures")
-    run.add_argument("--scheduler", help="dask only: address of a running scheduler (default: a LocalCluster)")
+    run.add_argument("--executor", choices=("local", "dask"), default="local",
+                     help="local process pool (default) or dask.distributed")
+    run.add_argument("--scheduler", help="dask only: address of a running scheduler whose workers you started "
+                                         "(default: a LocalCluster)")
     run.add_argument("--retry-failed", action="store_true", help="run failed jobs again")
     run.set_defaults(handler=_run)
 
@@ -31,6 +32,14 @@ def register(subparsers) -> None:
     ship.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
     ship.add_argument("--to", type=Path, required=True, metavar="DEST", help="data folder, e.g. data/reference-width")
     ship.set_defaults(handler=_ship)
+
+    status = group.add_parser("status", help="jobs by state, failures with reasons, time used and left",
+                              description="Read DIR's job folders (nothing is run): jobs by state, failed jobs "
+                                          "with their reasons, jobs claimed by a running driver, time used and "
+                                          "an estimate of the time left.")
+    status.add_argument("folder", type=Path, metavar="DIR", help="campaign folder")
+    status.add_argument("--workers", type=int, default=1, help="workers assumed for the time-left estimate")
+    status.set_defaults(handler=_status)
 
     cal = subparsers.add_parser(
         "calibrate", help="fit the closure relations to a campaign's coefficients; writes closure.json",
@@ -44,6 +53,9 @@ def register(subparsers) -> None:
                      help="target flow depth in diameters (default: the campaign's median h/d)")
     cal.add_argument("--include-unsteady", action="store_true",
                      help="use sampled runs whose steady test failed (flagged in closure.json)")
+    cal.add_argument("--allow-partial", action="store_true",
+                     help="exit 0 even when some values fail the quality gate (they are written as not fitted; "
+                          "a continuum run then needs them inline in the case's [closure] table)")
     cal.add_argument("--no-figures", action="store_true", help="skip the calibration PNGs")
     cal.set_defaults(handler=_calibrate)
 
@@ -63,7 +75,20 @@ def _run(args) -> int:
                        address=args.scheduler, retry_failed=args.retry_failed)
     states = [job_state(run.out / "jobs" / j)["status"] for j in run.jobs]
     print(f"{len(states)} jobs: {states.count('done')} done, {states.count('failed')} failed, "
-          f"{states.count('pending')} pending; results: {run.results}")
+          f"{states.count('pending')} pending" + (f" ({len(run.elsewhere)} running under another driver)"
+                                                  if run.elsewhere else "") + f"; results: {run.results}")
+    if run.failed:
+        print(f"granflow: campaign: {len(run.failed)} job(s) failed: "
+              + "; ".join(f"{j}: {r}" for j, r in list(run.failed.items())[:3]), file=sys.stderr)
+        return 1
+    return 0
+
+
+def _status(args) -> int:
+    from workflows.campaign_status import campaign_status, status_lines
+
+    for line in status_lines(campaign_status(args.folder, workers=args.workers)):
+        print(line)
     return 0
 
 
@@ -79,7 +104,8 @@ def _ship(args) -> int:
 
 
 def _calibrate(args) -> int:
-    from workflows.calibrate import calibrate, summary_lines
+    from workflows.calibrate import calibrate
+    from workflows.calibration_summary import summary_lines
 
     out = args.output or args.campaign_dir / "closure.json"
     closure = calibrate(args.campaign_dir, out, target_width=args.target_width, target_depth=args.target_depth,
@@ -91,6 +117,13 @@ def _calibrate(args) -> int:
     for line in summary_lines(closure):
         print(line)
     print(f"wrote {out}", file=sys.stderr)
+    if closure["not_fitted"]:
+        print(f"granflow: calibrate: {len(closure['not_fitted'])} value(s) not fitted ("
+              + ", ".join(closure["not_fitted"]) + ")" + ("; --allow-partial: a continuum run needs them inline"
+                                                          if args.allow_partial else
+                                                          "; closure.json marks them; use --allow-partial to accept"),
+              file=sys.stderr)
+        return 0 if args.allow_partial else 3
     return 0
 
 

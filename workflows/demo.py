@@ -36,6 +36,9 @@ GRANULAR_CASES = ("granular_dam_break", "granular_uniform")
 CASE_BUDGET = 300.0          # s of wall time per continuum case (full demo)
 QUICK_CASE_BUDGET = 60.0     # s (quick demo; an overrun is reported, not fatal, as in the full demo)
 QUICK_T_END = 0.1            # s of simulated time (one forcing period), the quick demo's cap
+# The dam break also runs as an ensemble of closures drawn from the calibration's covariance
+# (`continuum run --samples`): its run-out and deposit slope get a 5-95 % band in the report.
+ENSEMBLE_CASE, ENSEMBLE_SAMPLES, QUICK_ENSEMBLE_SAMPLES, ENSEMBLE_SEED = "granular_dam_break", 30, 4, 1
 
 
 def _log_default(message: str) -> None:
@@ -75,12 +78,21 @@ def check_closure_matches_case(closure_json: Path, case_toml: Path, rtol: float 
                          "case's grains, or remove d from the case")
 
 
-def _prepare_case(case: Path, dest: Path, t_end: float | None) -> Path:
-    """A copy of ``case`` in ``dest`` with its end time capped. (Uniform-flow boundaries need no
-    rewrite: the solver computes their ghost states from the closure the run uses.)"""
+def _prepare_case(case: Path, dest: Path, t_end: float | None, stand_ins: dict | None = None) -> Path:
+    """A copy of ``case`` in ``dest``: end time capped, and ``stand_ins`` (values the calibration
+    did not fit) given inline in its [closure] table unless the case pins them already.
+    (Uniform-flow boundaries need no rewrite: the solver computes their ghost states from the
+    closure the run uses.)"""
     import re
+    import tomllib
 
     text = case.read_text()
+    pinned = tomllib.loads(text).get("closure", {})
+    extra = {k: v for k, v in (stand_ins or {}).items() if k not in pinned}
+    if extra:
+        lines = "".join(f"{k} = {v!r}   # stand-in: not fitted by the demo's calibration\n" for k, v in extra.items())
+        m = re.search(r"^\[closure\][ \t]*$", text, flags=re.M)
+        text = (text[:m.end()] + "\n" + lines + text[m.end() + 1:]) if m else text.rstrip("\n") + "\n[closure]\n" + lines
     if t_end is not None:
         m = re.search(r"^t_end\s*=\s*([0-9.eE+-]+)", text, flags=re.M)
         if m and float(m.group(1)) > t_end:
@@ -91,7 +103,8 @@ def _prepare_case(case: Path, dest: Path, t_end: float | None) -> Path:
     return out
 
 
-def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], None]) -> tuple[dict, list]:
+def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], None],
+                  stand_ins: dict | None = None) -> tuple[dict, list]:
     """The thesis's granular tests with the calibrated closure; the shallow-water dam break until they exist.
 
     Each case runs as ``granflow continuum run CASE --closure closure.json`` in a child process with a
@@ -104,6 +117,12 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
     cases = granular_cases()
     note = out / "NOTE.md"
     note.unlink(missing_ok=True)
+    if stand_ins:
+        note.write_text("**Partial closure:** the demo's calibration left " + ", ".join(stand_ins) + " not fitted "
+                        "(reasons in closure.json, `not_fitted`); the continuum runs give them inline in each "
+                        "case's [closure] table with the thesis's values ("
+                        + ", ".join(f"{k} = {v:g}" for k, v in stand_ins.items()) + "), as `--allow-partial` "
+                        "requires. These runs show the pipeline, not a calibrated material.\n")
     if not cases:
         reason = "no cases/granular_*.toml found"
         log(f"granular continuum model not available ({reason}): running the shallow-water dam break instead")
@@ -122,12 +141,15 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
             continue
         if with_closure:
             check_closure_matches_case(closure, case)
-        run_case = _prepare_case(case, dest, QUICK_T_END if quick else None)
+        run_case = _prepare_case(case, dest, QUICK_T_END if quick else None, stand_ins if with_closure else None)
         log(f"continuum {case.stem}" + (f" with {closure.name}" if with_closure else "")
             + (f" (quick: t_end <= {QUICK_T_END} s)" if quick else "") + f", budget {budget:.0f} s")
         argv = [sys.executable, "-m", "workflows.cli", "continuum", "run", str(Path(run_case).resolve()),
                 "--out", str(dest.resolve()), "--no-plots"] + \
             (["--closure", str(Path(closure).resolve())] if with_closure else [])
+        if with_closure and case.stem == ENSEMBLE_CASE:
+            argv += ["--samples", str(QUICK_ENSEMBLE_SAMPLES if quick else ENSEMBLE_SAMPLES),
+                     "--seed", str(ENSEMBLE_SEED), "--workers", "2"]
         t0 = time.perf_counter()
         dest.mkdir(parents=True, exist_ok=True)
         with (dest / "run.log").open("w") as fh:
@@ -152,7 +174,8 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
             with note.open("a") as fh:
                 fh.write(f"\n**FAILED:** {failures[-1]}; log in `{case.stem}/run.log`\n")
             continue
-        summary = _json_tail((dest / "run.log").read_text())
+        summary = json.loads((dest / "summary.json").read_text()) if (dest / "summary.json").exists() else \
+            _json_tail((dest / "run.log").read_text())
         log(f"  {case.stem}: {summary.get('steps')} steps, {summary.get('wall_time_s')} s solver wall time, "
             f"conservation error {summary.get('conservation_error')}")
         times[f"continuum {case.stem}"] = elapsed
@@ -171,7 +194,9 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
              log: Callable[[str], None] | None = None) -> Path:
     from continuum.verification.suite import run_verification
     from continuum.verification.report import write_report as write_verification
-    from workflows.calibrate import calibrate, summary_lines
+    from continuum.models.closures import DEFAULTS
+    from workflows.calibrate import calibrate
+    from workflows.calibration_summary import summary_lines
     from workflows.calibration_figures import plot_calibration
     from workflows.campaign import Campaign, run_campaign
     from workflows.report import write_report
@@ -199,7 +224,14 @@ def run_demo(out: Path, quick: bool = False, workers: int = 2,
         log("  " + line)
 
     t0 = time.perf_counter()
-    times, failures = run_continuum(closure_path, out / "continuum", quick, log)
+    # A small campaign may leave values not fitted (the quick demo's three runs leave one degree of
+    # freedom to E1, C* and phi): the demo then runs as `calibrate --allow-partial` would, with the
+    # thesis's values inline in the cases, and says so in continuum/NOTE.md and the report.
+    stand_ins = {k: DEFAULTS[k] for k in closure["not_fitted"]}
+    if stand_ins:
+        log("  partial closure: " + ", ".join(closure["not_fitted"]) + " not fitted; the continuum runs use the "
+            "thesis values inline (" + ", ".join(f"{k} = {v:g}" for k, v in stand_ins.items()) + ")")
+    times, failures = run_continuum(closure_path, out / "continuum", quick, log, stand_ins)
     timing.update(times)
     timing["continuum runs"] = time.perf_counter() - t0
 
