@@ -101,7 +101,9 @@ def steps_for(seconds: float, dt: float) -> int:
 
 
 def wall_contacts_needed(scene: Scene) -> bool:
-    return scene.sampling.stress
+    """Always: the wall fixes' contact forces feed the force balance of every run
+    (dem/simulation/force_balance.py) and, with stress sampling, the wall stress."""
+    return True
 
 
 def wall_fix_ids(scene: Scene) -> list[str]:

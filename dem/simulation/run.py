@@ -28,14 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from dem.simulation import contact, contact_stress, inputs, preflight
+from dem.simulation import contact, contact_stress, force_balance, inputs, preflight
 from dem.simulation.lammps_session import LammpsError, clean_message, lammps_version, mpich_file, open_lammps
 from dem.simulation.overlaps import max_overlap
 from dem.simulation.scene import GRAVITY, Scene
-from dem.simulation.steady import ACCELERATING, ARRESTED, STEADY, SteadyMonitor
+from dem.simulation.steady import ACCELERATING, ARRESTED, DECELERATING, STEADY, SteadyMonitor
 from granflow_io import temporary_path, write_text
 
-VERDICTS = ("steady", "arrested", "accelerating", "not_steady", "too_soft", "timestep_unsafe")
+VERDICTS = ("steady", "arrested", "accelerating", "decelerating", "not_steady", "too_soft", "timestep_unsafe")
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,8 @@ class RunRecord:
     particles: str | None        # path of particles.h5, None when nothing was sampled
     phases: dict = field(default_factory=dict)      # name -> {steps, time, wall_time}
     warnings: list = field(default_factory=list)
-    steady_test: dict = field(default_factory=dict)  # last trends of the steady test
+    steady_test: dict = field(default_factory=dict)  # last judgement of the steady test, per series
+    force_balance: dict = field(default_factory=dict)  # boundary forces during sampling (force_balance.py)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, sort_keys=True)
@@ -183,6 +184,7 @@ class _Runner:
         self._last_progress = (time.perf_counter(), self.step)
         self.arrest_velocity = rc.arrest_speed * math.sqrt(GRAVITY * s.d)
         verdict, reason, steady_time, trends, frames = "not_steady", "", None, {}, 0
+        self.forces = None
         for name in todo:
             self.phase = name
             ph = self.deck.phase(name)
@@ -203,6 +205,7 @@ class _Runner:
                 self.cmd(ph.before)
                 frames = self._sample(ph.steps)
                 self.cmd(ph.after)
+                verdict, reason = self._judge_balance(verdict, reason)
             self.phases[name] = {"steps": self.step - step0, "time": self._now() - t0,
                                  "wall_time": time.perf_counter() - w0}
             if name in ("settle", "tilt"):
@@ -211,7 +214,7 @@ class _Runner:
                 self._write_restart(restart_dir, next_phase, tilt)
             # Sample only a steady flow, unless asked to sample regardless (never a broken run).
             if name == "flow" and verdict != "steady" and not (
-                    rc.sample_unsteady and verdict in ("not_steady", "accelerating", "arrested")):
+                    rc.sample_unsteady and verdict in ("not_steady", "accelerating", "decelerating", "arrested")):
                 break
         particles = str(self.out / "particles.h5") if frames else None
         record = RunRecord(
@@ -219,7 +222,8 @@ class _Runner:
             simulated_time=self._now(), wall_time=time.perf_counter() - self.wall0,
             steady_time=steady_time, timestep=self.dt, n_particles=int(self.lmp.get_natoms()),
             n_frames=frames, lammps_version=self.version, ranks=int(self.lmp.extract_setting("world_size")),
-            particles=particles, phases=self.phases, warnings=self.warnings, steady_test=trends)
+            particles=particles, phases=self.phases, warnings=self.warnings, steady_test=trends,
+            force_balance=self.forces or {})
         if self.rank == 0:
             write_text(self.out / "run.json", record.to_json())
             self._say(f"[done] verdict {verdict}: {reason}")
@@ -255,7 +259,8 @@ class _Runner:
 
     def _flow(self, max_steps: int):
         s, rc = self.scene, self.scene.run
-        monitor = SteadyMonitor(rc.steady_window, rc.steady_tolerance, self.arrest_velocity)
+        monitor = SteadyMonitor(rc.steady_window, rc.steady_tolerance, self.arrest_velocity,
+                                windows=rc.steady_windows, time_constant=rc.steady_time_constant)
         done, first, trends = 0, True, {}
         last_restart = self.step
         while done < max_steps:
@@ -265,27 +270,33 @@ class _Runner:
             ke, v, problem = self._check(done, max_steps)
             if problem:
                 return problem[0], problem[1], None, trends
-            monitor.add(self._now(), v, ke)
+            monitor.add(self._now(), v, ke, self._wall_ratio)
             state = monitor.state()
-            tr = monitor.trends()
-            if tr:
-                trends = {k: {"mean": t.mean, "relative_drift": t.relative_drift,
-                              "drift_upper": t.drift_upper, "n_effective": t.n_effective}
-                          for k, t in tr.items()}
+            trends = monitor.summary() or trends
             if state == STEADY:
-                return "steady", (f"no credible drift of mean velocity or kinetic energy over "
-                                  f"{rc.steady_window:g} s (bound < {rc.steady_tolerance:g})"), self._now(), trends
+                return "steady", (f"{rc.steady_windows} windows of {rc.steady_window:g} s agree and no "
+                                  f"relaxation up to {rc.steady_time_constant:g} s leaves more than "
+                                  f"{rc.steady_tolerance:g} of the mean velocity, sqrt(KE) or wall/centre "
+                                  "velocity ratio to come"), self._now(), trends
             if state == ARRESTED:
                 return "arrested", (f"mean flow speed stayed below {self.arrest_velocity:.3g} m/s over "
                                     f"{rc.steady_window:g} s: the slope is too gentle to flow"), None, trends
             if self.step - last_restart >= self.restart_every:
                 self._write_restart(self.out / "restart", "flow", math.radians(s.channel.slope))
                 last_restart = self.step
-        if monitor.state() == ACCELERATING:
+        final = monitor.state()
+        if final == ACCELERATING:
             return "accelerating", (f"the mean velocity still grows after {rc.flow_time:g} s of flow: "
                                     "the slope is too steep for a steady state, or flow_time is too "
                                     "short to reach it"), None, trends
-        return "not_steady", f"the steady test did not hold within flow_time = {rc.flow_time:g} s", None, trends
+        if final == DECELERATING:
+            return "decelerating", (f"the mean velocity still falls after {rc.flow_time:g} s of flow: "
+                                    "the flow creeps towards arrest (a slope between the stop and start "
+                                    "angles), or flow_time is too short"), None, trends
+        drift = (trends.get("velocity") or {}).get("drift_per_s")
+        measured = f" (velocity drift {drift:+.3g} per s)" if drift is not None else ""
+        return "not_steady", (f"the steady test did not hold within flow_time = {rc.flow_time:g} s"
+                              f"{measured}"), None, trends
 
     def _sample(self, steps: int) -> int:
         from dem.particles.writer import ParticleWriter  # h5py only where files are written
@@ -303,6 +314,7 @@ class _Runner:
                                     types=g["type"], scene_json=s.to_json(),
                                     lammps_version=self.version, with_stress=with_stress)
         frames, first = 0, True
+        self.forces_recorder = None
         try:
             while self.step < end:
                 target = min(end, (self.step // self.sample_every + 1) * self.sample_every)
@@ -310,6 +322,7 @@ class _Runner:
                 first = False
                 g = self.gather()
                 stress = self._stress(g) if with_stress else None
+                self._record_forces(g)
                 if writer is not None:
                     writer.append(self._now(), self.step, g["x"], g["v"], stress)
                 frames += 1
@@ -347,6 +360,7 @@ class _Runner:
         m = g["mass"][free]
         ke = 0.5 * float(np.sum(m * np.einsum("ij,ij->i", v, v)))
         vflow = float(np.sum(m * v[:, 1]) / max(np.sum(m), 1e-300))
+        self._wall_ratio = self._wall_centre_ratio(g["x"][free, 0], v[:, 1], m)
         self._progress(done, total, g, ke=ke, vflow=vflow)
         s = self.scene
         problem = None
@@ -364,6 +378,51 @@ class _Runner:
                            f"{s.impact_speed:.3g} m/s the timestep {self.dt:.3g} s was chosen for; "
                            "set run.impact_speed or lower the slope")
         return ke, vflow, problem
+
+    def _wall_centre_ratio(self, x, vy, m):
+        """Mean downstream velocity of the grains within one diameter of a side wall over that of
+        the central third (None without side walls): the wall layer's own steady-state series."""
+        s = self.scene
+        if not s.walls.side_walls:
+            return None
+        w, d = s.width_m, s.d
+        near = (x < d) | (x > w - d)
+        centre = np.abs(x - 0.5 * w) < w / 6
+        if not (near.any() and centre.any()):
+            return 0.0
+        v_centre = float(np.sum(m[centre] * vy[centre]) / np.sum(m[centre]))
+        v_wall = float(np.sum(m[near] * vy[near]) / np.sum(m[near]))
+        return v_wall / v_centre if abs(v_centre) > 1e-12 else 0.0
+
+    def _record_forces(self, g) -> None:
+        """Boundary forces on the free grains in this frame (every rank joins the gathers)."""
+        n = len(g["id"])
+        f = np.ctypeslib.as_array(self.lmp.gather_atoms("f", 1, 3)).reshape(n, 3).copy()
+        fixes = {fix_id: np.ctypeslib.as_array(self.lmp.gather(f"f_{fix_id}", 1, 8)).reshape(n, 8).copy()
+                 for fix_id in inputs.wall_fix_ids(self.scene)}
+        free = g["type"] == 1
+        if self.forces_recorder is None:
+            s = self.scene
+            slope = math.radians(s.channel.slope)
+            mass = float(np.sum(g["mass"][free]))
+            weight = mass * GRAVITY * np.array([0.0, math.sin(slope), -math.cos(slope)])
+            self.forces_recorder = force_balance.ForceRecorder(weight)
+        momentum = float(np.sum(g["mass"][free] * g["v"][free, 1]))
+        self.forces_recorder.add(self._now(), f, g["type"], fixes, momentum)
+
+    def _judge_balance(self, verdict: str, reason: str) -> tuple[str, str]:
+        """The force balance of the sample; a steady verdict whose residual is off by more than
+        3 standard errors becomes not_steady."""
+        if self.forces_recorder is None:
+            return verdict, reason
+        self.forces = self.forces_recorder.summary()
+        res = self.forces.get("residual")
+        if verdict == "steady" and res and not self.forces["balanced"]:
+            return "not_steady", (f"the steady test held, but the force balance does not: weight minus "
+                                  f"boundary shear is {res['value']:+.3g} +- {res['stderr']:.2g} of the "
+                                  f"downslope weight (more than {force_balance.RESIDUAL_SIGMAS:g} standard "
+                                  "errors): the flow still accelerates or decelerates")
+        return verdict, reason
 
     def _progress(self, done: int, total: int, g, ke: float | None = None, vflow: float | None = None):
         if not self.progress or self.rank != 0:

@@ -147,7 +147,9 @@ class RunControl:
     sample_time: float = 0.5           # s, sampling after the steady state
     check_interval: float = 0.01       # s, between progress lines and steady-state checks
     steady_window: float = 0.3         # s, window of the trend test
-    steady_tolerance: float = 0.05     # largest credible relative drift over the window
+    steady_tolerance: float = 0.05     # largest credible relative change still to come
+    steady_windows: int = 3            # consecutive windows that must agree
+    steady_time_constant: float = 8.0  # s, longest relaxation the steady test rules out
     arrest_speed: float = 0.01         # mean flow speed / sqrt(g d) below which the pile arrested
     max_overlap: float = 0.1           # largest overlap / d (any contact, any time) before "too soft"
     restart_interval: float = 0.25     # s between restart files
@@ -170,6 +172,10 @@ class RunControl:
                self.steady_window, f">= 5 check intervals ({5 * self.check_interval:g} s)")
         _check(0.0 < self.steady_tolerance < 1.0, "run.steady_tolerance", self.steady_tolerance,
                "0 < tolerance < 1")
+        _check(isinstance(self.steady_windows, int) and 2 <= self.steady_windows <= 100,
+               "run.steady_windows", self.steady_windows, "an integer 2 to 100")
+        _check(self.steady_time_constant >= self.steady_window, "run.steady_time_constant",
+               self.steady_time_constant, f">= run.steady_window ({self.steady_window:g} s)")
         _check(self.settle_energy > 0.0, "run.settle_energy", self.settle_energy, "> 0")
         _check(self.arrest_speed > 0.0, "run.arrest_speed", self.arrest_speed, "> 0")
         _check(0.0 < self.max_overlap < 0.5, "run.max_overlap", self.max_overlap, "0 < overlap/d < 0.5")

@@ -88,7 +88,8 @@ def test_size_distribution_only_when_spread():
 
 def test_stress_only_when_sampled():
     plain = render(scene())
-    assert "stress/atom" not in plain and " contacts" not in plain
+    assert "stress/atom" not in plain
+    assert plain.count(" contacts") == 2  # the force balance needs the wall contacts in every run
     text = render(scene(sampling={"stress": True}))
     assert "compute         pairstress all stress/atom NULL pair" in text
     assert text.count(" contacts") == 2  # base and side walls

@@ -58,7 +58,7 @@ def test_gentle_slope_arrests_and_stress_balances_weight(tmp_path):
     # At rest on a flat base with a periodic width, the contact virial must carry the weight:
     # sum over grains of S_zz = -sum m g z (the base contacts sit at z = 0).
     scene = tiny(channel__slope=0.0, channel__base="flat", walls__side_walls=False,
-                 run__flow_time=0.04, run__steady_window=0.025, run__sample_time=0.005,
+                 run__flow_time=0.06, run__steady_window=0.025, run__steady_windows=2, run__sample_time=0.005,
                  run__sample_unsteady=True, sampling__stress=True)
     record = run_scene(scene, tmp_path, progress=False)
     assert record.verdict == "arrested"
@@ -127,3 +127,42 @@ def test_overlap_check_ends_a_too_soft_run(tmp_path):
                        tmp_path, progress=False)
     assert record.verdict == "too_soft" and "overlap" in record.reason
     assert record.particles is None and json.loads((tmp_path / "run.json").read_text())["verdict"] == "too_soft"
+
+
+def _momentum_rate(frames, scene):
+    """d/dt of the free grains' downslope momentum from the particle frames (least squares)."""
+    free = frames.types == 1
+    mass = scene.particles.density * 4.0 / 3.0 * math.pi * frames.radius[free] ** 3
+    p = [float(np.sum(mass * fr.velocity[free, 1])) for fr in frames.iter_frames()]
+    return np.polyfit(frames.times, p, 1)[0], float(np.sum(mass))
+
+
+def test_force_balance_of_an_accelerating_sample_is_its_acceleration(tmp_path):
+    # Sampled right after the tilt the flow accelerates: the boundary forces do not carry the
+    # weight, and what is left over is the momentum change read from the particle velocities.
+    scene = tiny(run__flow_time=0.0, run__sample_time=0.05, run__sample_unsteady=True,
+                 sampling__interval=0.0025)
+    record = run_scene(scene, tmp_path, progress=False)
+    fb = record.force_balance
+    rate, mass = _momentum_rate(ParticleFrames.open(tmp_path / "particles.h5"), scene)
+    expected = rate / (mass * 9.81 * math.sin(math.radians(30.0)))
+    assert fb["weight_downslope"] == pytest.approx(mass * 9.81 * 0.5, rel=1e-9)
+    res = fb["residual"]
+    assert res["value"] > 3 * res["stderr"] and expected > 0.05
+    assert abs(res["value"] - expected) < 3 * res["stderr"] + 0.02
+    assert fb["base_shear"]["value"] > 0 and fb["wall_shear"]["value"] > 0
+    assert 0 < fb["wall_friction"]["value"] <= scene.walls.friction + 1e-9
+
+
+def test_force_balance_of_a_pile_at_rest_closes(tmp_path):
+    # Below its stop angle the pile arrests: weight and boundary forces balance within the error,
+    # and the base carries the weight's normal component less what the walls hold by friction.
+    scene = tiny(channel__slope=12.0, run__flow_time=0.1, run__steady_window=0.025, run__steady_windows=2,
+                 run__sample_time=0.02, run__sample_unsteady=True, sampling__interval=0.0025)
+    record = run_scene(scene, tmp_path, progress=False)
+    assert record.verdict == "arrested"
+    fb = record.force_balance
+    res = fb["residual"]
+    assert abs(res["value"]) < max(3 * res["stderr"], 0.02)
+    assert fb["base_normal"]["value"] == pytest.approx(fb["weight_normal"], rel=0.1)
+    assert fb["base_friction"]["value"] <= math.tan(math.radians(12.0)) * 1.1

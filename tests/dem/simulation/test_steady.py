@@ -1,16 +1,48 @@
-"""The steady-state criterion on synthetic series with known answers."""
+"""The steady-state criterion on synthetic series of known shape.
+
+Each series is fed to the monitor check by check, as a run would, and judged every few checks.
+The known answer is the true remaining change of the series at the time it is called steady:
+for an exponential approach v = 1 - exp(-t / tau) it is exp(-t/tau) / (1 - exp(-t/tau)); for a
+linear drift it is unbounded. Noise is multiplicative, 0.5 % (the v_flow noise of scaled-small
+is 0.6-1.2 % per check with lag-1 correlation 0.65).
+"""
+import math
+
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
 
-from dem.simulation.steady import ACCELERATING, ARRESTED, FLOWING, STEADY, SteadyMonitor, trend
+from dem.simulation.steady import (ACCELERATING, ARRESTED, DECELERATING, FLOWING, STEADY, SteadyMonitor,
+                                   remaining_change, trend)
+
+CHECK = 0.01       # s between checks
+WINDOW = 0.4       # s
+TOL = 0.05
+TAU_MAX = 8.0      # s, the longest time constant the test must rule out
+NOISE = 0.005
 
 
-def monitor(times, v, ke, window=1.0, tol=0.05, arrest=1e-3):
-    m = SteadyMonitor(window, tol, arrest)
-    for t, a, b in zip(times, v, ke):
-        m.add(t, a, b)
-    return m
+def feed(values, times, every=5, wall_ratio=None):
+    """Feed a series; return (time first called steady or None, monitor, last state)."""
+    m = SteadyMonitor(WINDOW, TOL, 1e-6, windows=3, time_constant=TAU_MAX)
+    for i, (t, v) in enumerate(zip(times, values)):
+        m.add(t, v, 0.5 * v * v, None if wall_ratio is None else wall_ratio[i])
+        if i % every == 0 and m.state() == STEADY:
+            return t, m, STEADY
+    return None, m, m.state()
+
+
+def times(duration):
+    return np.arange(1, int(round(duration / CHECK)) + 1) * CHECK
+
+
+def ar1(n, corr_time, rng):
+    """Unit-variance stationary noise with correlation time ``corr_time`` (s)."""
+    phi = math.exp(-CHECK / corr_time)
+    e = np.empty(n)
+    e[0] = rng.standard_normal()
+    for i in range(1, n):
+        e[i] = phi * e[i - 1] + math.sqrt(1 - phi * phi) * rng.standard_normal()
+    return e
 
 
 def test_trend_recovers_slope():
@@ -19,27 +51,71 @@ def test_trend_recovers_slope():
     assert tr.slope == pytest.approx(0.3) and tr.slope_stderr < 1e-9
 
 
-@settings(max_examples=30, deadline=None)
-@given(seed=st.integers(0, 10_000), noise=st.floats(0.001, 0.02))
-def test_stationary_noise_is_steady(seed, noise):
-    rng = np.random.default_rng(seed)
-    t = np.linspace(0, 1, 101)
-    v = 0.5 * (1 + noise * rng.standard_normal(t.size))
-    ke = 2e-6 * (1 + noise * rng.standard_normal(t.size))
-    assert monitor(t, v, ke).state() == STEADY
+def test_remaining_change_of_an_exact_exponential():
+    # y = 2 - 0.3 exp(-t/0.5) + 0.005 % noise at t_end = 2: the change still to come is 0.3 exp(-4).
+    t = np.linspace(0, 2, 201)
+    y = 2 - 0.3 * np.exp(-t / 0.5) + 1e-4 * np.random.default_rng(0).standard_normal(t.size)
+    a, upper, tau, _ = remaining_change(t, y, 8.0, 0.05)
+    assert tau == pytest.approx(0.5, rel=0.05)
+    assert upper >= abs(a) >= 0.3 * math.exp(-4) * 0.97
+    assert upper < 0.3 * math.exp(-4) * 1.1  # 0.01 % noise: far-off tau are rejected
+
+
+@pytest.mark.parametrize("tau", [0.1, 0.3, 1.0, 3.0, 10.0, 20.0])
+def test_exponential_approach_is_steady_only_when_close_to_its_end(tau):
+    rng = np.random.default_rng(int(tau * 10))
+    t = times(8.0)
+    v = (1 - np.exp(-t / tau)) * (1 + NOISE * rng.standard_normal(t.size))
+    when, m, state = feed(v, t)
+    if when is not None:
+        remaining = math.exp(-when / tau) / (1 - math.exp(-when / tau))
+        assert remaining < TOL, f"called steady at {when:.2f} s with {remaining:.1%} still to come"
+    if tau <= 0.3:
+        assert state == STEADY  # the positive control: fast approaches are recognised
+    if tau >= 10.0:
+        # The run (8 s) cannot tell where it ends: not steady, with the drift measured.
+        assert state in (FLOWING, ACCELERATING)
+        assert m.judgements()["velocity"].drift_rate > 0.01
+
+
+@pytest.mark.parametrize("rate", [0.01, 0.02, 0.05, 0.10])
+def test_linear_drift_is_never_steady(rate):
+    rng = np.random.default_rng(int(rate * 1000))
+    t = times(8.0)
+    v = (1 + rate * t) * (1 + NOISE * rng.standard_normal(t.size))
+    when, m, state = feed(v, t)
+    assert when is None
+    j = m.judgements()["velocity"]
+    assert j.drift_rate == pytest.approx(rate / (1 + rate * 7.4), rel=0.3)  # relative to the recent mean
+
+
+@pytest.mark.parametrize("corr_time", [0.01, 0.05, 0.1, 0.2, 0.4])
+def test_stationary_correlated_noise_is_steady(corr_time):
+    rng = np.random.default_rng(int(corr_time * 100))
+    t = times(8.0)
+    v = 0.3 * (1 + NOISE * ar1(t.size, corr_time, rng))
+    when, _, state = feed(v, t)
+    assert state == STEADY and when < 8.0
+
+
+def test_slow_wall_layer_keeps_the_flow_unsteady():
+    # The mean is steady, but the wall/centre velocity ratio still relaxes with tau = 20 s.
+    rng = np.random.default_rng(7)
+    t = times(8.0)
+    v = 0.3 * (1 + NOISE * rng.standard_normal(t.size))
+    ratio = 0.5 + 0.3 * (1 - np.exp(-t / 20.0))
+    when, m, _ = feed(v, t, wall_ratio=ratio)
+    assert when is None
+    js = m.judgements()
+    assert js["velocity"].passes(TOL) and not js["wall_ratio"].passes(TOL)
 
 
 def test_short_history_is_not_judged():
-    t = np.linspace(0, 0.5, 51)
-    assert monitor(t, np.ones_like(t), np.ones_like(t)).state() == FLOWING
-
-
-def test_creeping_trend_is_not_steady():
-    # 10 % drift over the window, small noise: a creeping base layer must not pass.
-    rng = np.random.default_rng(1)
-    t = np.linspace(0, 1, 101)
-    v = 0.5 * (1 + 0.1 * t + 0.005 * rng.standard_normal(t.size))
-    assert monitor(t, v, np.full_like(t, 1e-6)).state() in (FLOWING, ACCELERATING)
+    t = times(1.0)
+    m = SteadyMonitor(WINDOW, TOL, 1e-6, windows=3, time_constant=TAU_MAX)
+    for a in t:
+        m.add(a, 1.0, 1.0)
+    assert m.state() == FLOWING and m.judgements() is None
 
 
 def test_correlated_noise_needs_more_evidence():
@@ -54,7 +130,22 @@ def test_correlated_noise_needs_more_evidence():
     assert tr_corr.n_effective < 0.2 * tr_white.n_effective
 
 
-def test_acceleration_and_arrest():
-    t = np.linspace(0, 1, 101)
-    assert monitor(t, 0.1 + 0.5 * t, 1e-6 * (1 + t) ** 2).state() == ACCELERATING
-    assert monitor(t, 1e-4 * np.exp(-t), 1e-12 * np.exp(-t)).state() == ARRESTED
+def test_acceleration_deceleration_and_arrest():
+    t = times(2.0)
+    m = SteadyMonitor(WINDOW, TOL, 1e-3, windows=3, time_constant=TAU_MAX)
+    for a in t:
+        m.add(a, 0.1 + 0.5 * a, 1e-6 * (1 + a) ** 2)
+    assert m.state() == ACCELERATING
+    m = SteadyMonitor(WINDOW, TOL, 1e-3, windows=3, time_constant=TAU_MAX)
+    for a in t:
+        m.add(a, 0.3 * math.exp(-a / 1.0), 1e-6 * math.exp(-2 * a))  # creeping towards arrest
+    assert m.state() == DECELERATING
+    m = SteadyMonitor(WINDOW, TOL, 1e-3, windows=3, time_constant=TAU_MAX)
+    for a in t:
+        m.add(a, 1e-4 * math.exp(-a), 1e-12 * math.exp(-a))
+    assert m.state() == ARRESTED
+
+
+def test_bad_parameters_say_which():
+    with pytest.raises(ValueError, match="windows"):
+        SteadyMonitor(WINDOW, TOL, 1e-3, windows=1)
