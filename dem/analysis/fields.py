@@ -68,7 +68,8 @@ class BinSpec:
     start_time, stop_time : sampled time interval (default: all frames).
     stride : use every stride-th frame.
     n_blocks : blocks for the standard errors (>= 2).
-    types : particle types to include (default: all).
+    types : particle types to include (default: all that can move; the frozen base grains,
+        type 2 of a scene with a rough base or a frozen bed, are left out).
     stress : bin the stress (None: when the file has it).
     camera_offset : distance of the camera plane from each side wall
         (default: half a diameter, through the centres of touching grains).
@@ -322,6 +323,26 @@ def _frame_indices(frames: ParticleFrames, spec: BinSpec) -> np.ndarray:
     return idx
 
 
+FROZEN_TYPE = 2  # dem.simulation writes its base grains (rough base, frozen bed) as type 2
+
+
+def frozen_types(scene: Mapping, types: np.ndarray) -> tuple[int, ...]:
+    """Types of grains that cannot move: type 2 in a granflow scene with a rough base or a frozen bed."""
+    base = ((scene or {}).get("channel") or {}).get("base")
+    return (FROZEN_TYPE,) if base in ("rough", "bed") and np.any(types == FROZEN_TYPE) else ()
+
+
+def _base_top(frames: ParticleFrames, idx, frozen, radius) -> float | None:
+    """Mean top (z + r) of the frozen grains of the topmost layer (within one diameter of the
+    highest): the lowest elevation the bed can have (m); None without frozen grains."""
+    if not frozen:
+        return None
+    fr = next(frames.iter_frames(int(idx[0]), int(idx[0]) + 1))
+    mask = np.isin(frames.types, np.asarray(frozen))
+    top = fr.position[mask, 2] + radius[mask]
+    return float(np.mean(top[top >= top.max() - 2 * float(np.mean(radius[mask]))]))
+
+
 def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry: Geometry | None = None,
                  progress: bool = False) -> FieldMap:
     """Bin and time-average particle frames into a :class:`FieldMap` (streaming)."""
@@ -343,8 +364,11 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     idx = _frame_indices(frames, spec)
     y_lo, y_len, y_note = _sampling_window(spec, geo, frames.scene)
     types = frames.types
-    select = np.ones(frames.n_particles, dtype=np.uint8) if spec.types is None else \
-        np.isin(types, np.asarray(spec.types)).astype(np.uint8)
+    frozen = frozen_types(frames.scene, types)
+    if spec.types is None:  # every grain that can move
+        select = (~np.isin(types, np.asarray(frozen, dtype=types.dtype))).astype(np.uint8)
+    else:
+        select = np.isin(types, np.asarray(spec.types)).astype(np.uint8)
     if not select.any():
         raise FieldSpecError(f"types = {spec.types!r}: no particle of those types (present: {sorted(set(types.tolist()))})")
     radius = np.ascontiguousarray(frames.radius, dtype=np.float64)
@@ -368,6 +392,7 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
             fr = next(frames.iter_frames(int(idx[k]), int(idx[k]) + 1))
             z_top = max(z_top, float(np.max(fr.position[select == 1, 2] + radius[select == 1])))
         z_top += 2 * d
+    base_top = _base_top(frames, idx, frozen, radius)
     nz = max(1, int(math.ceil(z_top / dzh - 1e-9)))
     z_edges = np.arange(nz + 1) * dzh
     x_edges = np.arange(nx + 1) * dx
@@ -463,7 +488,9 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     meta = dict(
         source=str(frames.path), source_kind=frames.source, lammps_version=frames.lammps_version,
         frame_indices=[int(idx[0]), int(idx[-1]), int(spec.stride)], n_blocks=nb,
-        frame_interval=dt_frame, y_window_note=y_note, types=list(spec.types) if spec.types else "all",
+        frame_interval=dt_frame, y_window_note=y_note,
+        types=list(spec.types) if spec.types else sorted(set(types[select == 1].tolist())),
+        frozen_types=list(frozen), base_top=base_top,
         particle_volume=particle_volume, volume_outside_bins=outside / idx.size,
         camera_offset=offset, with_stress=with_stress, density_known=math.isfinite(density),
         kernel="exact sphere-rectangle volume in x-z; spherical-slab fraction in y",

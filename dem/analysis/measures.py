@@ -45,6 +45,7 @@ from typing import Mapping
 import numpy as np
 
 from dem.analysis.fields import FieldMap
+from dem.analysis.wall_layer import PLATEAU, fit_wall_layer, wall_value
 from granflow_io import write_text
 
 FORMAT = "granflow.coefficients/1"
@@ -181,52 +182,35 @@ def _coefficients(c, v, z_edges, dx, d, spec, side_walls, c3d_wall=None, z_base=
     out["Fr"] = U / math.sqrt(spec.gravity * out["h_mean"])
     out["d_over_h"] = d / out["h_mean"]
     out["v_surface_max"] = v_ref
+    out["z_bed_mean"] = float(np.mean(zb))
     if walls:
-        hw = float(np.mean(h[walls]))
+        # The wall layer one diameter wide, independent of the bin width (dem/analysis/wall_layer.py).
+        x_edges = np.arange(nx + 1) * dx
+        hw = wall_value(x_edges, h, d)
         out["h_wall"] = hw
-        out["U_wall"] = float(np.mean(Iv[walls] / h[walls]))
-        out["C_wall"] = float(np.mean(Ic[walls] / h[walls]))
+        out["U_wall"] = wall_value(x_edges, Iv, d) / hw
+        out["C_wall"] = wall_value(x_edges, Ic, d) / hw
         out["r_h"] = out["h_mean"] / hw
         out["r_U"] = U / out["U_wall"]
         out["r_C"] = C / out["C_wall"]
+        # The first columns (the definition before issue 16; it changes with the bin width).
+        out["h_wall_column"] = float(np.mean(h[walls]))
+        out["U_wall_column"] = float(np.mean(Iv[walls] / h[walls]))
+        out["C_wall_column"] = float(np.mean(Ic[walls] / h[walls]))
         if c3d_wall is not None:
             zlo, zhi = float(np.mean(zb[walls])), float(np.mean(zs[walls]))
             out["C_wall_camera"] = _depth_integral(c3d_wall, z_edges, zlo, zhi) / (zhi - zlo)
-        zcen = 0.5 * (z_edges[1:] + z_edges[:-1])
-        lo_c, hi_c = float(np.mean(zb[mid])), float(np.mean(zs[mid]))
-        rows = (zcen >= lo_c) & (zcen <= hi_c)
-        for name, f in (("v", np.nan_to_num(v)), ("c", c)):
-            out["L_" + name] = _wall_influence(f, rows, mid, dx, d, spec)
-    profiles = {"z_surface": zs, "z_bed": zb, "h": h, "v_surface": v_surface}
+    profiles = {"z_surface": zs, "z_bed": zb, "h": h, "v_surface": v_surface, "U_column": Iv / h, "C_column": Ic / h}
     return out, profiles
-
-
-def _wall_influence(f, rows, mid, dx, d, spec):
-    nx = f.shape[0]
-    half = nx // 2
-    ref = np.mean(f[mid][:, rows], axis=0)
-    scale = float(np.max(np.abs(ref))) if ref.size else 0.0
-    if not scale > 0:
-        return None
-    dev = []
-    for j in range(half + (nx % 2)):
-        prof = 0.5 * (f[j, rows] + f[nx - 1 - j, rows])
-        dev.append(float(np.max(np.abs(prof - ref))) / scale)
-    jc = len(dev) - 1  # the centre (or the column next to it for even nx)
-    j = jc
-    while j > 0 and dev[j - 1] <= spec.plateau_tolerance:
-        j -= 1
-    plateau = (jc - j) * dx + (0.5 * dx if nx % 2 == 0 else 0.0)
-    if plateau < spec.min_plateau * d or j == jc:
-        return None
-    return (j + 0.5) * dx
 
 
 # --------------------------------------------------------------------------- result value
 
 SCALARS = ("h_wall", "h_mean", "h_centre", "U", "U_wall", "U_centre", "C", "C_wall", "C_centre", "C_wall_camera",
            "r_h", "r_U", "r_C", "alpha_cu", "beta_cu", "alpha_cu_centre", "beta_cu_centre", "Fr", "d_over_h",
-           "v_surface_max", "L_v", "L_c")
+           "v_surface_max", "z_bed_mean", "h_wall_column", "U_wall_column", "C_wall_column")
+SENSITIVITY_THRESHOLDS = (5e-4, 1e-3, 3e-3, 1e-2)  # the bed's velocity criterion, swept
+SENSITIVITY_NAMES = ("h_mean", "U", "C", "r_h", "r_U", "r_C")
 
 
 @dataclass(frozen=True)
@@ -243,6 +227,8 @@ class Coefficients:
     parameters: Mapping
     provenance: Mapping
     rheology: Mapping = field(default_factory=dict)
+    wall_layer: Mapping = field(default_factory=dict)   # "v", "c": the wall-layer fits (wall_layer.py)
+    sensitivity: Mapping = field(default_factory=dict)  # coefficients against the bed's velocity criterion
 
     def __getitem__(self, name) -> float | None:
         return self.values[name]["value"]
@@ -253,7 +239,8 @@ class Coefficients:
     def to_dict(self) -> dict:
         return {"format": FORMAT, "coefficients": _clean(dict(self.values)), "profiles": _clean(dict(self.profiles)),
                 "stderr_vs_time": _clean(dict(self.stderr_vs_time)), "parameters": _clean(dict(self.parameters)),
-                "provenance": _clean(dict(self.provenance)), "rheology": _clean(dict(self.rheology))}
+                "provenance": _clean(dict(self.provenance)), "rheology": _clean(dict(self.rheology)),
+                "wall_layer": _clean(dict(self.wall_layer)), "sensitivity": _clean(dict(self.sensitivity))}
 
     def save(self, path) -> Path:
         """Write ``coefficients.json`` (temporary name, then rename)."""
@@ -272,11 +259,12 @@ class Coefficients:
         if data.get("format") != FORMAT:
             raise MeasureError(f"{path}: not a granflow coefficients file (format {data.get('format')!r})")
         return cls(values=data["coefficients"], profiles=data["profiles"], stderr_vs_time=data["stderr_vs_time"],
-                   parameters=data["parameters"], provenance=data["provenance"], rheology=data.get("rheology", {}))
+                   parameters=data["parameters"], provenance=data["provenance"], rheology=data.get("rheology", {}),
+                   wall_layer=data.get("wall_layer", {}), sensitivity=data.get("sensitivity", {}))
 
     def with_rheology(self, rheology: Mapping) -> "Coefficients":
         return Coefficients(self.values, self.profiles, self.stderr_vs_time, self.parameters, self.provenance,
-                            dict(rheology))
+                            dict(rheology), self.wall_layer, self.sensitivity)
 
 
 def _clean(obj):
@@ -305,7 +293,7 @@ def _block_stderr(values):
 
 
 def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sampled_second: float | None = None,
-            z_base: float = 0.0) -> Coefficients:
+            z_base: float | None = None) -> Coefficients:
     """Coefficients of one run from its FieldMap, with block-averaging errors.
 
     Parameters
@@ -313,7 +301,8 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
     wall_time_per_sampled_second : wall-clock seconds the run spent per
         second of simulated time (from run.json), to translate the error
         against sampled time into the cost of sampling.
-    z_base : elevation of the base plane (m), the lowest possible bed.
+    z_base : elevation of the base (m), the lowest possible bed; default: the mean top of the
+        frozen base grains the FieldMap found (``meta["base_top"]``), else the plane z = 0.
     """
     if "c" not in fm.fields or "v" not in fm.fields:
         raise MeasureError("the FieldMap lacks c or v")
@@ -323,6 +312,8 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
     if fm.fields["c"].shape[1] < 3:
         raise MeasureError("fewer than 3 bins over the depth: the flow depth cannot be measured")
     c3d = fm.fields.get("c3d_wall")
+    if z_base is None:
+        z_base = float(fm.meta.get("base_top") or 0.0)
     total, profiles = _coefficients(fm.fields["c"], fm.fields["v"], fm.z_edges, dx, d, spec, geo.side_walls,
                                     c3d, z_base)
     nb = fm.blocks["c"].shape[0]
@@ -343,15 +334,20 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
         if name not in total:
             continue
         series = [pb.get(name) for pb in per_block]
-        entry = {"value": total[name], "stderr": _block_stderr(series)}
-        if name in ("L_v", "L_c"):
-            entry["verdict"] = "plateau" if total[name] is not None else PLATEAU_VERDICT
-            if total[name] is None:
-                entry["stderr"] = None
-            elif entry["stderr"] is not None:
-                # the length is resolved to a bin width: add that resolution in quadrature
-                entry["stderr"] = math.hypot(entry["stderr"], dx / math.sqrt(12))
-        values[name] = entry
+        values[name] = {"value": total[name], "stderr": _block_stderr(series)}
+    wall_layer = {}
+    if geo.side_walls and fm.x_edges.size > 2:
+        for short, key in (("v", "U_column"), ("c", "C_column")):
+            cols = np.array([p[key] for p in block_profiles if p is not None])
+            se = cols.std(axis=0, ddof=1) / math.sqrt(len(cols)) if len(cols) >= 2 else np.full(profiles[key].size, np.nan)
+            fit = fit_wall_layer(fm.x_edges - fm.x_edges[0], profiles[key], se, geo.width, d, spec.plateau_tolerance,
+                                 spec.min_plateau)
+            wall_layer[short] = fit
+            plateau = fit["verdict"] == PLATEAU
+            values["L_" + short] = {"value": fit["L"] if plateau else None,
+                                    "stderr": fit["L_stderr"] if plateau else None,
+                                    "verdict": PLATEAU if plateau else PLATEAU_VERDICT}
+            values["l_" + short] = {"value": fit.get("l"), "stderr": fit.get("l_stderr")}
     values["slope_deg"] = {"value": geo.slope, "stderr": 0.0}
     values["diameter"] = {"value": d, "stderr": 0.0}
     values["width"] = {"value": geo.width, "stderr": 0.0}
@@ -379,6 +375,9 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
     svt["note"] = ("stderr of each coefficient from the first k of the n_blocks blocks; "
                    "for uncorrelated blocks it falls as 1/sqrt(sampled_time)")
 
+    sensitivity = _bed_sensitivity(fm, dx, d, spec, geo.side_walls, c3d, z_base, total)
+    for name, rel in sensitivity["relative_change"].items():
+        values["bed_sensitivity_" + name] = {"value": rel, "stderr": None}
     params = dict(spec.__dict__)
     params["z_base"] = z_base
     prov = dict(fm.meta)
@@ -386,4 +385,26 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
                 sampled_time=fm.sampled_time, n_blocks=nb,
                 scene_name=(fm.scene or {}).get("name"), blocks_failed=sum(1 for p in block_profiles if p is None),
                 wall_time_per_sampled_second=wall_time_per_sampled_second)
-    return Coefficients(values=values, profiles=prof_out, stderr_vs_time=svt, parameters=params, provenance=prov)
+    return Coefficients(values=values, profiles=prof_out, stderr_vs_time=svt, parameters=params, provenance=prov,
+                        wall_layer=wall_layer, sensitivity=sensitivity)
+
+
+def _bed_sensitivity(fm, dx, d, spec, side_walls, c3d, z_base, total) -> dict:
+    """h, U, C and the ratios with the bed's velocity criterion swept over SENSITIVITY_THRESHOLDS;
+    ``relative_change`` is (value at the largest - value at the smallest threshold) / value."""
+    rows = {}
+    for thr in SENSITIVITY_THRESHOLDS:
+        alt = MeasureSpec(**{**spec.__dict__, "velocity_threshold": thr})
+        try:
+            out, _ = _coefficients(fm.fields["c"], fm.fields["v"], fm.z_edges, dx, d, alt, side_walls, c3d, z_base)
+        except MeasureError as exc:
+            rows[f"{thr:g}"] = {"error": str(exc)}
+            continue
+        rows[f"{thr:g}"] = {k: out.get(k) for k in SENSITIVITY_NAMES + ("z_bed_mean",)}
+    lo, hi = rows.get(f"{SENSITIVITY_THRESHOLDS[0]:g}", {}), rows.get(f"{SENSITIVITY_THRESHOLDS[-1]:g}", {})
+    rel = {}
+    for k in SENSITIVITY_NAMES:
+        if lo.get(k) is not None and hi.get(k) is not None and total.get(k):
+            rel[k] = (hi[k] - lo[k]) / total[k]
+    return {"velocity_threshold": rows, "relative_change": rel,
+            "note": "bed where v falls to the threshold times the largest free-surface velocity"}

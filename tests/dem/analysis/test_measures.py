@@ -62,34 +62,38 @@ def test_wall_slowed_flow_ratios_and_lengths(tmp_path, synth):
         i = int(x / D)
         return (0.0, 0.3 * V[i] * (0.2 + z / (heights[i] * D)), 0.0)
 
-    fm = _fields(tmp_path, synth, n_x=nx, n_y=4, heights=heights, velocity=vprof)
+    sys_ = synth.make(n_x=nx, n_y=4, heights=heights, velocity=vprof)
+    path = synth.write(tmp_path / "p.h5", sys_, n_frames=40, noise=0.003)
+    fm = coarse_grain(ParticleFrames.open(path), BinSpec(z_top=15 * D, n_blocks=10))
     co = measure(fm, MeasureSpec(plateau_tolerance=0.05))
     h = heights * D
-    assert co["h_wall"] == pytest.approx(h[0], rel=1e-11)
-    assert co["r_h"] == pytest.approx(h.mean() / h[0], rel=1e-11)
-    # layer velocities at centres (k + 1/2) d
+    # the first columns, exactly (noise averages out of the depth sums only statistically)
+    assert co["h_wall_column"] == pytest.approx(h[0], rel=1e-11)
     Iv = np.array([np.sum(0.3 * V[i] * (0.2 + (np.arange(heights[i]) + 0.5) / heights[i])) * D for i in range(nx)])
     U = Iv.sum() / h.sum()
-    U_wall = Iv[0] / h[0]
-    assert co["U"] == pytest.approx(U, rel=1e-11)
-    assert co["r_U"] == pytest.approx(U / U_wall, rel=1e-11)
+    assert co["U"] == pytest.approx(U, rel=0.01)
+    assert co["U_wall_column"] == pytest.approx(Iv[0] / h[0], rel=0.02)
     assert co["r_C"] == pytest.approx(1.0, rel=1e-11)  # c is pi/6 everywhere in the lattice
-    # v deviates from the centre by (V_c - V_j)/V_c: 6.1 % at column 4, 3.7 % at column 5 -> L_v = 5.5 d.
+    # The column velocity is 0.21 V(x) m/s: the fitted layer has l = 2 d and
+    # L_v = l ln(0.6 / 0.05) = 4.97 d; c is uniform: no wall layer at all (L_c = 0).
+    assert co["l_v"] == pytest.approx(ell * D, rel=0.1)
     assert co.values["L_v"]["verdict"] == "plateau"
-    assert co["L_v"] == pytest.approx(5.5 * D)
-    # c is pi/6 wherever there are grains: the profiles match once the depth does (column 4: 12 layers).
-    assert co["L_c"] == pytest.approx(4.5 * D)
+    assert co["L_v"] == pytest.approx(ell * math.log(0.6 / 0.05) * D, rel=0.1)
+    assert abs(co["L_v"] - ell * math.log(12) * D) < 3 * co.stderr("L_v") + 0.02 * D
+    assert co.wall_layer["v"]["p_value"] > 1e-3
 
 
 def test_too_narrow_channel_says_so(tmp_path, synth):
     nx = 6
     xw = np.minimum(np.arange(nx) + 0.5, nx - np.arange(nx) - 0.5)
     V = 1 - 0.8 * np.exp(-xw / 10.0)  # the wall's influence reaches far past the centre
-    fm = _fields(tmp_path, synth, n_x=nx, n_y=4, heights=[8] * nx,
-                 velocity=lambda x, z: (0.0, V[int(x / D)] * (0.5 + z / (8 * D)), 0.0))
-    co = measure(fm)
+    sys_ = synth.make(n_x=nx, n_y=4, heights=[8] * nx,
+                      velocity=lambda x, z: (0.0, V[int(x / D)] * (0.5 + z / (8 * D)), 0.0))
+    path = synth.write(tmp_path / "p.h5", sys_, n_frames=40, noise=0.003)
+    co = measure(coarse_grain(ParticleFrames.open(path), BinSpec(z_top=11 * D, n_blocks=10)))
     assert co["L_v"] is None
     assert co.values["L_v"]["verdict"] == PLATEAU_VERDICT
+    assert co.wall_layer["v"]["l"] > 5 * D  # fitted: the layer is wider than the channel's half-width
 
 
 def test_coefficients_json_roundtrip(tmp_path, synth):

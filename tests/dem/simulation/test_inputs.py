@@ -55,7 +55,7 @@ def test_periodic_width_has_no_side_walls():
 def test_side_walls_fixed_boundary():
     text = render(scene())
     assert re.search(r"^boundary\s+f p fm", text, re.M)
-    assert re.search(r"^fix\s+sidewalls free wall/gran granular .* xplane 0.0 0.015$", text, re.M)
+    assert re.search(r"^fix\s+sidewalls free wall/gran granular .* xplane 0.0 0.015 contacts$", text, re.M)
 
 
 def test_weir_only_with_weir():
