@@ -73,12 +73,14 @@ def bench_kernel(n_frames):
     for label, second in (("c_velocity", False), ("c_velocity_temperature", True)):
         vol, ms = np.zeros((nx, nz)), np.zeros((nx, nz))
         mom, mom2, sts = np.zeros((nx, nz, 3)), np.zeros((nx, nz, 6)), np.zeros((nx, nz, 6))
+        mz = np.zeros((nx, nz))  # the fluctuation pass (fields.coarse_grain's second) is not timed here
+        no_ref = (np.zeros((1, 1)), np.zeros((1, 1, 3)), np.zeros(nx, dtype=np.int64))
         kernels.bin_frame(pos, vel, r, m, st, sel, 0.0, D, nx, 0.0, D, nz, 0.0, 20 * D, 20 * D, False, second,
-                          False, vol, ms, mom, mom2, sts)
+                          False, vol, ms, mom, mom2, sts, mz, False, *no_ref)
         t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(n_frames):
             kernels.bin_frame(pos, vel, r, m, st, sel, 0.0, D, nx, 0.0, D, nz, 0.0, 20 * D, 20 * D, False, second,
-                              False, vol, ms, mom, mom2, sts)
+                              False, vol, ms, mom, mom2, sts, mz, False, *no_ref)
         # CPU time is the one-core figure on a shared machine; wall time is shown beside it.
         out[label + "_per_cpu_s"] = n * n_frames / (time.process_time() - c0)
         out[label + "_per_wall_s"] = n * n_frames / (time.perf_counter() - t0)

@@ -8,10 +8,14 @@ independent of their number) and returns a frozen :class:`FieldMap`:
   integral of c over the bins is the particles' volume;
 - ``u, v, w``: mass-weighted (Favre) velocity across, along and normal to
   the bed (m/s); ``v`` is the downstream velocity;
-- ``T``: granular temperature, (1/3) of the mass-weighted velocity variance
-  about the time-averaged bin velocity (m^2/s^2; it includes the velocity
-  variation inside a bin under shear: about (dv/dz dz)^2 / 36 in T);
-- when asked: the kinetic stress ``P_kin_ab`` = rho c <v'_a v'_b> and the
+- ``T``: granular temperature, (1/3) of the mass-weighted mean square of the
+  velocity fluctuations about the local mean velocity at each grain's own
+  height (m^2/s^2): a second pass over the frames subtracts from every grain
+  its column's time-averaged profile, interpolated linearly between the
+  mass-weighted mean grain heights of the bins, so neither the mean shear
+  across a bin nor variation along the flow enters T (a linear shear without
+  fluctuations gives T = 0 to round-off);
+- when asked: the kinetic stress ``P_kin_ab`` = rho c <v'_a v'_b> (the same fluctuations) and the
   contact stress ``P_con_ab`` from per-atom stress (Pa, compression positive,
   ab in xx yy zz xy xz yz);
 - the camera's view at the side walls: ``c2d_wall`` (z), the area fraction of
@@ -343,6 +347,20 @@ def _base_top(frames: ParticleFrames, idx, frozen, radius) -> float | None:
     return float(np.mean(top[top >= top.max() - 2 * float(np.mean(radius[mask]))]))
 
 
+def _reference_profile(msum, mom, mz):
+    """Each column's mean velocity as points (mass-weighted mean grain height of a bin, its mean
+    velocity), for kernels._reference: (ref_z (nx, nz), ref_v (nx, nz, 3), ref_n (nx,))."""
+    nx, nz = msum.shape
+    ref_z, ref_v = np.zeros((nx, nz)), np.zeros((nx, nz, 3))
+    ref_n = np.zeros(nx, dtype=np.int64)
+    for i in range(nx):
+        filled = np.nonzero(msum[i] > 0)[0]
+        ref_n[i] = filled.size
+        ref_z[i, :filled.size] = mz[i, filled] / msum[i, filled]
+        ref_v[i, :filled.size] = mom[i, filled] / msum[i, filled, None]
+    return ref_z, ref_v, ref_n
+
+
 def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry: Geometry | None = None,
                  progress: bool = False) -> FieldMap:
     """Bin and time-average particle frames into a :class:`FieldMap` (streaming)."""
@@ -417,25 +435,41 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     planes = (offset, geo.width - offset) if geo.side_walls else ()
     dummy_stress = np.zeros((1, 6))
     kernels.warm_up()
-    bar = _progress(idx.size, progress)
+    mz = np.zeros((nb, nx, nz))
+    no_ref = (np.zeros((1, 1)), np.zeros((1, 1, 3)), np.zeros(nx, dtype=np.int64))
     lo_i, hi_i = int(idx[0]), int(idx[-1]) + 1
-    # idx is a contiguous range of frames taken every stride-th (times never decrease).
-    for n_read, fr in enumerate(frames.iter_frames(lo_i, hi_i, spec.stride)):
-        b = int(block_of[n_read])
-        pos = np.ascontiguousarray(fr.position, dtype=np.float64)
-        vel = np.ascontiguousarray(fr.velocity, dtype=np.float64)
+
+    def frames_in_order():
+        # idx is a contiguous range of frames taken every stride-th (times never decrease).
+        for n_read, fr in enumerate(frames.iter_frames(lo_i, hi_i, spec.stride)):
+            pos = np.ascontiguousarray(fr.position, dtype=np.float64)
+            if pos.shape[0] and not geo.side_walls:
+                pos = pos.copy()
+                pos[:, 0] %= geo.width
+            yield int(block_of[n_read]), fr, pos, np.ascontiguousarray(fr.velocity, dtype=np.float64)
+
+    # Pass 1: volume, mass, momentum, mass-weighted height, stress, camera planes.
+    bar = _progress(2 * idx.size, progress)
+    for b, fr, pos, vel in frames_in_order():
         st = np.ascontiguousarray(fr.stress, dtype=np.float64) if with_stress else dummy_stress
-        if pos.shape[0] and not geo.side_walls:
-            pos = pos.copy()
-            pos[:, 0] %= geo.width
         outside += kernels.bin_frame(pos, vel, radius, mass, st, select, 0.0, dx, nx, 0.0, dzh, nz,
-                                     y_lo, y_len, geo.length, not geo.side_walls, True, with_stress,
-                                     vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else sts[0])
+                                     y_lo, y_len, geo.length, not geo.side_walls, False, with_stress,
+                                     vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else sts[0], mz[b],
+                                     False, *no_ref)
         for px in planes:
             kernels.plane_area(pos, radius, select, px, 0.0, dzh, nz, y_lo, y_len, geo.length, area[b])
         nfr[b] += 1
         tmin[b] = min(tmin[b], fr.time)
         tmax[b] = max(tmax[b], fr.time)
+        bar.update(1)
+    # Pass 2: velocity fluctuations about each column's time-averaged profile at each grain's own
+    # height, so T and the kinetic stress hold no mean shear (nor variation along the flow).
+    ref = _reference_profile(msum.sum(0), mom.sum(0), mz.sum(0))
+    scratch = [np.zeros((nx, nz)), np.zeros((nx, nz)), np.zeros((nx, nz, 3)), np.zeros((nx, nz, 6)), np.zeros((nx, nz))]
+    for b, fr, pos, vel in frames_in_order():
+        kernels.bin_frame(pos, vel, radius, mass, dummy_stress, select, 0.0, dx, nx, 0.0, dzh, nz,
+                          y_lo, y_len, geo.length, not geo.side_walls, True, False,
+                          scratch[0], scratch[1], scratch[2], mom2[b], scratch[3], scratch[4], True, *ref)
         bar.update(1)
     bar.close()
 
@@ -450,9 +484,8 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
             out["c"] = vol / (n * vbin)
             vel = mom / msum[..., None]
             out["u"], out["v"], out["w"] = vel[..., 0], vel[..., 1], vel[..., 2]
-            # Mass-weighted covariance about the (time-averaged) bin velocity.
-            pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-            cov = np.stack([mom2[..., q] / msum - vel[..., a] * vel[..., b] for q, (a, b) in enumerate(pairs)], -1)
+            # Mass-weighted covariance of the fluctuations about the local mean at each grain's height.
+            cov = mom2 / msum[..., None]
             out["T"] = np.maximum(cov[..., 0] + cov[..., 1] + cov[..., 2], 0.0) / 3.0
             if with_stress:
                 rho_c = msum / (n * vbin)  # kg/m^3 of bin volume

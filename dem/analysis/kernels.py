@@ -120,10 +120,28 @@ def _window_fraction(y, R, y_lo, y_len, period):
     return f
 
 
+@njit(cache=True, inline="always")
+def _reference(ref_z, ref_v, ref_n, i, z, a):
+    """Component a of column i's mean velocity at height z: piecewise linear through the points
+    (ref_z[i, j], ref_v[i, j, a]), j < ref_n[i], extended linearly beyond the end points."""
+    n = ref_n[i]
+    if n == 0:
+        return 0.0
+    if n == 1:
+        return ref_v[i, 0, a]
+    j = 0
+    while j < n - 2 and z > ref_z[i, j + 1]:
+        j += 1
+    z1 = ref_z[i, j]
+    z2 = ref_z[i, j + 1]
+    f = (z - z1) / (z2 - z1) if z2 != z1 else 0.0
+    return ref_v[i, j, a] + f * (ref_v[i, j + 1, a] - ref_v[i, j, a])
+
+
 @njit(cache=True)
 def bin_frame(pos, vel, radius, mass, stress, select, x0, dx, nx, z0, dz, nz,
               y_lo, y_len, period, x_periodic, second, with_stress,
-              vol, msum, mom, mom2, sts):
+              vol, msum, mom, mom2, sts, mz, fluct, ref_z, ref_v, ref_n):
     """Add one frame's particles to the bin sums (in place).
 
     Parameters (all arrays C-contiguous float64 unless said)
@@ -137,7 +155,10 @@ def bin_frame(pos, vel, radius, mass, stress, select, x0, dx, nx, z0, dz, nz,
     with_stress : also accumulate per-atom stress
     vol (nx,nz) : sum of w V_i (m^3); msum (nx,nz) : sum of w m_i (kg)
     mom (nx,nz,3) : sum of w m_i v_i; mom2 (nx,nz,6) : sum of w m_i v_a v_b
-    (xx yy zz xy xz yz); sts (nx,nz,6) : sum of w S_i
+    (xx yy zz xy xz yz); sts (nx,nz,6) : sum of w S_i; mz (nx,nz) : sum of w m_i z_i
+    fluct : the second moments are of v_i - V(z_i), V the reference profile of the column
+        (``_reference``: ref_z (nx, m) heights, ref_v (nx, m, 3) velocities, ref_n (nx,) int64
+        points per column), so fluctuations are taken about the mean at each grain's own height
 
     Returns the particle volume that fell outside the bins (m^3), so the
     caller can check that the bins cover the material.
@@ -203,13 +224,21 @@ def bin_frame(pos, vel, radius, mass, stress, select, x0, dx, nx, z0, dz, nz,
                 mom[i, k, 0] += wm * vx
                 mom[i, k, 1] += wm * vy
                 mom[i, k, 2] += wm * vz
+                mz[i, k] += wm * zc
                 if second:
-                    mom2[i, k, 0] += wm * vx * vx
-                    mom2[i, k, 1] += wm * vy * vy
-                    mom2[i, k, 2] += wm * vz * vz
-                    mom2[i, k, 3] += wm * vx * vy
-                    mom2[i, k, 4] += wm * vx * vz
-                    mom2[i, k, 5] += wm * vy * vz
+                    ux = vx
+                    uy = vy
+                    uz = vz
+                    if fluct:
+                        ux = vx - _reference(ref_z, ref_v, ref_n, i, zc, 0)
+                        uy = vy - _reference(ref_z, ref_v, ref_n, i, zc, 1)
+                        uz = vz - _reference(ref_z, ref_v, ref_n, i, zc, 2)
+                    mom2[i, k, 0] += wm * ux * ux
+                    mom2[i, k, 1] += wm * uy * uy
+                    mom2[i, k, 2] += wm * uz * uz
+                    mom2[i, k, 3] += wm * ux * uy
+                    mom2[i, k, 4] += wm * ux * uz
+                    mom2[i, k, 5] += wm * uy * uz
                 if with_stress:
                     for q in range(6):
                         sts[i, k, q] += w * stress[p, q]
@@ -284,5 +313,6 @@ def warm_up() -> None:
     mom = np.zeros((2, 2, 3))
     mom2 = np.zeros((2, 2, 6))
     sts = np.zeros((2, 2, 6))
-    bin_frame(pos, vel, r, m, st, sel, 0.0, 0.5, 2, 0.0, 0.5, 2, 0.0, 1.0, 1.0, False, True, True, vol, ms, mom, mom2, sts)
+    bin_frame(pos, vel, r, m, st, sel, 0.0, 0.5, 2, 0.0, 0.5, 2, 0.0, 1.0, 1.0, False, True, True, vol, ms, mom, mom2, sts,
+              np.zeros((2, 2)), True, np.zeros((2, 2)), np.zeros((2, 2, 3)), np.zeros(2, dtype=np.int64))
     plane_area(pos, r, sel, 0.5, 0.0, 0.5, 2, 0.0, 1.0, 1.0, np.zeros(2))

@@ -203,3 +203,17 @@ def test_periodic_width_wraps_bins(tmp_path, synth):
     np.testing.assert_allclose(fm.fields["c"][:, :3], math.pi / 6, rtol=1e-8)
     assert fm.c_integral() == pytest.approx(fm.meta["particle_volume"], rel=1e-10)
     assert "c2d_wall" not in fm.fields  # no side wall, no camera
+
+
+def test_linear_shear_without_fluctuations_has_zero_temperature(tmp_path, synth):
+    # Prescribed v = gamma_dot z with no fluctuation: every grain moves with the local mean at its
+    # own height, so T must vanish to round-off (about the bin mean it would be (gamma_dot dz)^2/12
+    # spread over the grains of a bin). Bins of 1.5 d cut the spheres at arbitrary heights.
+    gamma_dot = 200.0  # 1/s
+    vprof = lambda x, z: (0.0, gamma_dot * z, 0.0)  # noqa: E731
+    sys_ = synth.make(n_x=6, n_y=6, heights=[8] * 6, velocity=vprof)
+    path = synth.write(tmp_path / "p.h5", sys_, n_frames=6)
+    fm = coarse_grain(ParticleFrames.open(path), BinSpec(bin_width=D, bin_height=1.5 * D, z_top=9 * D, n_blocks=2))
+    T = fm.fields["T"][np.isfinite(fm.fields["T"])]
+    v_scale = gamma_dot * 8 * D
+    assert T.size > 20 and np.max(T) < 1e-24 * v_scale ** 2 + 1e-28
