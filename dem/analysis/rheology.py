@@ -11,8 +11,12 @@ Thesis 5.2 with the corrections of model-notes ("Rheology and f0"):
        + 4 / sqrt(pi) eta c^2 g0
   f5 = 12 / sqrt(pi) c^2 g0 (1 - e^2)
 - collisional stresses tau_coll = rho_s f2 T^(1/2) d dv/dz, p_coll = rho_s f1 T;
-- in uniform flow the totals follow from the weight above:
-  tau(z) = rho_s g sin(theta) int_z^top c, p(z) = rho_s g cos(theta) int_z^top c;
+- the totals tau and p are the DEM stress tensor (kinetic + contact, binned
+  like c: p = sigma_zz, tau = -sigma_yz) when the run recorded per-particle
+  stress; otherwise, as in uniform flow without walls, the weight above:
+  tau(z) = rho_s g sin(theta) int_z^top c, p(z) = rho_s g cos(theta) int_z^top c
+  (``stress_source`` says which; the profiles also hold the dimensionless
+  inputs tau / (rho_s d^2 gamma_dot^2), p / (rho_s d^2 gamma_dot^2), T / (d gamma_dot)^2);
 - f_o,tau = tau_coll / tau and f_o,p = p_coll / p (rho_s cancels), fitted with
   f_o(c) = (C* - c)^m / (gamma + (C* - c)^m) (5.2.16);
 - with DEM stress (kinetic + contact): mu = tau / p against
@@ -122,8 +126,23 @@ def _centre_columns(nx, fraction):
     return slice(lo, lo + k)
 
 
-def _profile(c, v, T, z_edges, d, slope_rad, e, spec, z_lo, z_hi, cols):
-    """f_o,tau and f_o,p against c over the centre columns for one set of maps."""
+def dem_stress(maps, cols):
+    """(tau, p) profiles in Pa over the centre columns from the DEM stress maps (kinetic + contact,
+    compression positive): p = sigma_zz, tau = -sigma_yz (the downslope shear on planes z = const);
+    None when the maps hold no stress."""
+    if "P_con_zz" not in maps:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        p = np.nanmean((maps["P_kin_zz"] + maps["P_con_zz"])[cols], axis=0)
+        tau = -np.nanmean((maps["P_kin_yz"] + maps["P_con_yz"])[cols], axis=0)
+    return tau, p
+
+
+def _profile(c, v, T, z_edges, d, slope_rad, e, spec, z_lo, z_hi, cols, stress=None, rho=math.nan):
+    """f_o,tau and f_o,p against c over the centre columns for one set of maps. With ``stress``
+    (tau, p in Pa, from ``dem_stress``) and the grain density, the totals are the DEM's; else the
+    weight of the column above."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # empty bins above the surface
         cc = np.nanmean(c[cols], axis=0)
@@ -135,14 +154,21 @@ def _profile(c, v, T, z_edges, d, slope_rad, e, spec, z_lo, z_hi, cols):
     cn = np.nan_to_num(cc)
     above = np.cumsum(cn[::-1])[::-1] * dz - 0.5 * cn * dz  # int_z^top c dz' at bin centres
     g = spec.gravity
+    tau_w = g * math.sin(slope_rad) * above  # tau / rho_s
+    p_w = g * math.cos(slope_rad) * above
+    use_dem = stress is not None and math.isfinite(rho)
+    tau_t, p_t = (stress[0] / rho, stress[1] / rho) if use_dem else (tau_w, p_w)
     with np.errstate(divide="ignore", invalid="ignore"):
-        tau_w = g * math.sin(slope_rad) * above  # tau / rho_s
-        p_w = g * math.cos(slope_rad) * above
-        fo_tau = f2(cc, e, spec.c_star) * np.sqrt(Tc) * d * dvdz / tau_w
-        fo_p = f1(cc, e, spec.c_star) * Tc / p_w
+        fo_tau = f2(cc, e, spec.c_star) * np.sqrt(Tc) * d * dvdz / tau_t
+        fo_p = f1(cc, e, spec.c_star) * Tc / p_t
+        # the dimensionless inputs: stresses over rho_s d^2 gamma_dot^2 and T over d^2 gamma_dot^2
+        scale = (d * dvdz) ** 2
+        tau_star, p_star, T_star = tau_t / scale, p_t / scale, Tc / scale
     ok = (zc >= z_lo) & (zc <= z_hi) & np.isfinite(cc) & (cc > spec.min_c) & (cc < spec.c_star) & (above > 0)
-    return dict(z=zc, c=cc, v=vc, T=Tc, dvdz=dvdz, tau_weight=tau_w, p_weight=p_w,
-                fo_tau=fo_tau, fo_p=fo_p, mask=ok)
+    ok &= np.isfinite(tau_t) & np.isfinite(p_t) & (p_t > 0)
+    return dict(z=zc, c=cc, v=vc, T=Tc, dvdz=dvdz, tau_weight=tau_w, p_weight=p_w, tau_total=tau_t, p_total=p_t,
+                tau_star=tau_star, p_star=p_star, T_star=T_star, fo_tau=fo_tau, fo_p=fo_p, mask=ok,
+                stress_source="dem" if use_dem else "weight")
 
 
 def _fit(x, y, sy, model, p0, bounds, names):
@@ -241,14 +267,23 @@ def analyse(fm: FieldMap, co: Coefficients, spec: RheologySpec = RheologySpec())
     if z_hi <= z_lo:
         return {"available": False, "reason": f"the flowing layer ({(zs - zb) / d:.2g} d) is too thin once "
                                               f"{spec.exclude_base:g} d and {spec.exclude_surface:g} d are left out"}
+    rho = geo.density
     prof = _profile(fm.fields["c"], fm.fields["v"], fm.fields["T"], fm.z_edges, d, theta, geo.restitution, spec,
-                    z_lo, z_hi, cols)
+                    z_lo, z_hi, cols, dem_stress(fm.fields, cols), rho)
+    nb = fm.blocks["c"].shape[0]
     blocks = [_profile(fm.blocks["c"][b], fm.blocks["v"][b], fm.blocks["T"][b], fm.z_edges, d, theta,
-                       geo.restitution, spec, z_lo, z_hi, cols) for b in range(fm.blocks["c"].shape[0])]
+                       geo.restitution, spec, z_lo, z_hi, cols,
+                       dem_stress({k: fm.blocks[k][b] for k in fm.blocks if k.startswith("P_")}, cols), rho)
+              for b in range(nb)]
     m = prof["mask"]
     out = {"available": True, "centre_columns": [cols.start, cols.stop], "z_range": [z_lo, z_hi],
-           "c_star_for_g0": spec.c_star, "restitution": geo.restitution}
-    profiles = {"z": prof["z"][m], "c": prof["c"][m]}
+           "c_star_for_g0": spec.c_star, "restitution": geo.restitution, "stress_source": prof["stress_source"],
+           "stress_note": ("f_o from the DEM stress tensor (kinetic + contact)" if prof["stress_source"] == "dem"
+                           else "f_o from the weight of the column above (no stress recorded): in narrow channels "
+                                "the side walls carry part of it")}
+    profiles = {"z": prof["z"][m], "c": prof["c"][m], "T": prof["T"][m], "dvdz": prof["dvdz"][m],
+                "tau_over_rho": prof["tau_total"][m], "p_over_rho": prof["p_total"][m],
+                "tau_star": prof["tau_star"][m], "p_star": prof["p_star"][m], "T_star": prof["T_star"][m]}
     for key in ("fo_tau", "fo_p"):
         bl = np.array([b[key][m] for b in blocks])
         with np.errstate(invalid="ignore"), warnings.catch_warnings():
@@ -258,11 +293,7 @@ def analyse(fm: FieldMap, co: Coefficients, spec: RheologySpec = RheologySpec())
         profiles[key + "_stderr"] = se
         out["fit_" + key] = fit_f0(prof["c"][m], prof[key][m], se, c_star=spec.c_star, fit_c_star=spec.fit_c_star)
     if "P_con_zz" in fm.fields and math.isfinite(geo.density):
-        rho = geo.density
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            p = np.nanmean((fm.fields["P_kin_zz"] + fm.fields["P_con_zz"])[cols], axis=0)
-            tau = -np.nanmean((fm.fields["P_kin_yz"] + fm.fields["P_con_yz"])[cols], axis=0)
+        tau, p = dem_stress(fm.fields, cols)
         with np.errstate(invalid="ignore", divide="ignore"):
             mu = tau / p
             I = np.abs(prof["dvdz"]) * d / np.sqrt(p / rho)

@@ -73,3 +73,54 @@ def test_analyze_command_on_the_run(tiny_run, capsys):
     assert rc == 0
     assert (tiny_run / "coefficients.json").exists() and (tiny_run / "maps.png").exists()
     assert "r_U" in capsys.readouterr().out
+
+
+def test_f0_inputs_match_their_definitions_from_the_particles(tiny_run):
+    # The f0 fit's inputs on a real run, recomputed here from the particles with plain numpy:
+    # c(z) from sphere-slab volumes, the contact stress from the per-particle stress x volume
+    # shared by the same volumes; with all columns averaged these are slab totals.
+    import math
+    import warnings
+
+    from dem.analysis.measures import measure
+    from dem.analysis.rheology import RheologySpec, analyse, f1, f2
+
+    frames = ParticleFrames.open(tiny_run / "particles.h5")
+    fm = coarse_grain(frames, BinSpec(n_blocks=4))
+    rh = analyse(fm, measure(fm), RheologySpec(centre_fraction=1.0, exclude_base=0.0, exclude_surface=0.0))
+    assert rh["stress_source"] == "dem"
+    prof = rh["profiles"]
+    geo = fm.geometry
+    free = frames.types == 1
+    R = frames.radius[free]
+    ze = fm.z_edges
+    n_bins = ze.size - 1
+    c = np.zeros(n_bins)
+    s_con = np.zeros((n_bins, 6))
+    for fr in frames.iter_frames():
+        zc = fr.position[free, 2]
+        for k in range(n_bins):
+            a = np.clip(ze[k] - zc, -R, R)
+            b = np.clip(ze[k + 1] - zc, -R, R)
+            share = math.pi * (R * R * (b - a) - (b ** 3 - a ** 3) / 3)  # sphere volume in the slab
+            c[k] += share.sum()
+            s_con[k] += (share / (4 / 3 * math.pi * R ** 3)) @ fr.stress[free]
+    slab = geo.width * geo.length * fm.dz * frames.n_frames
+    c /= slab
+    p_con, tau_con = -s_con[:, 2] / slab, s_con[:, 5] / slab  # compression positive; tau = -sigma_yz
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # empty bins above the flow
+        kin = {q: np.nanmean(fm.fields["P_kin_" + q], axis=0) for q in ("zz", "yz")}
+    rows = np.searchsorted(fm.z_centres, np.asarray(prof["z"]))
+    rho = geo.density
+    np.testing.assert_allclose(prof["c"], c[rows], rtol=5e-3)
+    np.testing.assert_allclose(prof["p_over_rho"], (p_con[rows] + kin["zz"][rows]) / rho, rtol=5e-3)
+    np.testing.assert_allclose(prof["tau_over_rho"], (tau_con[rows] - kin["yz"][rows]) / rho, rtol=5e-3, atol=1e-6)
+    # ... and the dimensionless inputs are those stresses over rho_s d^2 gamma_dot^2
+    d, e = geo.diameter, geo.restitution
+    gd, T = np.asarray(prof["dvdz"]), np.asarray(prof["T"])
+    np.testing.assert_allclose(prof["p_star"], np.asarray(prof["p_over_rho"]) / (d * gd) ** 2, rtol=1e-12)
+    np.testing.assert_allclose(prof["fo_p"], f1(c[rows], e) * T / np.asarray(prof["p_over_rho"]), rtol=2e-2)
+    np.testing.assert_allclose(prof["fo_tau"], f2(c[rows], e) * np.sqrt(T) * d * gd / np.asarray(prof["tau_over_rho"]),
+                               rtol=2e-1)
+    assert np.all(np.asarray(prof["p_over_rho"]) > 0)
