@@ -20,7 +20,12 @@ independent of their number) and returns a frozen :class:`FieldMap`:
   ab in xx yy zz xy xz yz);
 - the camera's view at the side walls: ``c2d_wall`` (z), the area fraction of
   the discs cut by a plane at ``camera_offset`` from each wall, and
-  ``c3d_wall`` = 0.74 (c2d / 0.906)^(3/2) (thesis 6.2.14).
+  ``c3d_wall`` = 0.74 (c2d / 0.906)^(3/2) (thesis 6.2.14);
+- the wall layer: ``c_wall_layer`` and ``v_wall_layer`` (z), volume fraction
+  and mass-weighted downstream velocity of the strips one diameter wide
+  touching the side walls (both walls together), binned exactly like c
+  whatever the bin width, so the wall values of the measures do not depend on
+  it;
 
 Standard errors come from block averaging: the sampled frames are split into
 ``n_blocks`` consecutive blocks, each block gives its own estimate, and the
@@ -161,7 +166,7 @@ def _readonly(a):
 class FieldMap:
     """Binned, time-averaged cross-section fields (x across the width, z normal to the bed).
 
-    ``fields[name]`` has shape (nx, nz) (``c2d_wall`` and ``c3d_wall``: (nz,));
+    ``fields[name]`` has shape (nx, nz) (``c2d_wall``, ``c3d_wall``, ``c_wall_layer``, ``v_wall_layer``: (nz,));
     ``stderr[name]`` its block-averaging standard error; ``blocks[name]`` the
     per-block estimates (n_blocks, ...); ``block_time`` the sampled simulated
     time in each block (s).
@@ -448,6 +453,10 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
                 pos[:, 0] %= geo.width
             yield int(block_of[n_read]), fr, pos, np.ascontiguousarray(fr.velocity, dtype=np.float64)
 
+    # The wall layers: strips one diameter wide at each side wall, whatever the bin width.
+    strips = (0.0, geo.width - d) if geo.side_walls and geo.width >= 2 * d else ()
+    wacc = [np.zeros((nb, 1, nz)), np.zeros((nb, 1, nz)), np.zeros((nb, 1, nz, 3)), np.zeros((1, nz, 6)),
+            np.zeros((1, nz, 6)), np.zeros((1, nz))]
     # Pass 1: volume, mass, momentum, mass-weighted height, stress, camera planes.
     bar = _progress(2 * idx.size, progress)
     for b, fr, pos, vel in frames_in_order():
@@ -458,6 +467,10 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
                                      False, *no_ref)
         for px in planes:
             kernels.plane_area(pos, radius, select, px, 0.0, dzh, nz, y_lo, y_len, geo.length, area[b])
+        for x0 in strips:
+            kernels.bin_frame(pos, vel, radius, mass, dummy_stress, select, x0, d, 1, 0.0, dzh, nz,
+                              y_lo, y_len, geo.length, False, False, False, wacc[0][b], wacc[1][b], wacc[2][b],
+                              wacc[3], wacc[4], wacc[5], False, *no_ref)
         nfr[b] += 1
         tmin[b] = min(tmin[b], fr.time)
         tmax[b] = max(tmax[b], fr.time)
@@ -478,7 +491,7 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     dt_frame = float(np.median(np.diff(times))) if idx.size > 1 and np.all(np.isfinite(times)) else np.nan
     block_time = nfr * dt_frame  # each frame stands for one sampling interval
 
-    def derive(vol, msum, mom, mom2, sts, area, n):
+    def derive(vol, msum, mom, mom2, sts, area, n, wvol, wmsum, wmom):
         out = {}
         with np.errstate(invalid="ignore", divide="ignore"):
             out["c"] = vol / (n * vbin)
@@ -496,11 +509,15 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
                 c2d = area / (n * len(planes) * y_len * dzh)
                 out["c2d_wall"] = c2d
                 out["c3d_wall"] = C3D_STAR * (c2d / C2D_STAR) ** 1.5
+            if strips:
+                out["c_wall_layer"] = wvol[0] / (n * len(strips) * d * dzh * y_len)
+                out["v_wall_layer"] = wmom[0, :, 1] / wmsum[0]
         return out
 
     total = derive(vol.sum(0), msum.sum(0), mom.sum(0), mom2.sum(0), sts.sum(0) if with_stress else None,
-                   area.sum(0), int(nfr.sum()))
-    per_block = [derive(vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else None, area[b], int(nfr[b]))
+                   area.sum(0), int(nfr.sum()), wacc[0].sum(0), wacc[1].sum(0), wacc[2].sum(0))
+    per_block = [derive(vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else None, area[b], int(nfr[b]),
+                        wacc[0][b], wacc[1][b], wacc[2][b])
                  for b in range(nb)]
     fields, stderr, blocks = {}, {}, {}
     for name, val in total.items():

@@ -12,6 +12,7 @@ import numpy as np  # noqa: E402
 from dem.analysis.fields import FieldMap  # noqa: E402
 from dem.analysis.measures import Coefficients  # noqa: E402
 from dem.analysis.rheology import f0_model, mu_model  # noqa: E402
+from dem.analysis.wall_layer import layer_model  # noqa: E402
 from granflow_io import save_figure  # noqa: E402
 
 
@@ -75,6 +76,25 @@ def write_figures(fm: FieldMap, co: Coefficients, out_dir) -> list[Path]:
     ax.legend()
     written.append(_save(fig, out / "flow_depth.png"))
 
+    layers = co.wall_layer or {}
+    if layers:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        for ax, (short, key, label) in zip(axes, (("v", "U_column", "depth-averaged v (m/s)"),
+                                                   ("c", "C_column", "depth-averaged c"))):
+            fit = layers.get(short, {})
+            ax.plot(x, np.asarray(prof[key], float), "o", label="columns")
+            if fit.get("l") is not None:
+                xe_m = np.linspace(0, fm.geometry.width, 400)
+                xf = 0.5 * (xe_m[1:] + xe_m[:-1]) / d
+                ax.plot(xf, layer_model(xe_m, fit["f_bulk"], fit["a"], fit["l"], fm.geometry.width), "-",
+                        label=f"l = {fit['l'] / d:.3g} +- {fit['l_stderr'] / d:.2g} d, chi2/dof {fit['chi2_reduced']:.2g}")
+            ax.set_title(f"{short}: {fit.get('verdict', '')}" + (f", L = {fit['L'] / d:.3g} d" if fit.get("verdict") == "plateau"
+                                                              else ""))
+            ax.set_xlabel("x / d")
+            ax.set_ylabel(label)
+            ax.legend(fontsize=8)
+        written.append(_save(fig, out / "wall_layer.png"))
+
     rh = co.rheology or {}
     if rh.get("available"):
         p = rh["profiles"]
@@ -88,6 +108,9 @@ def write_figures(fm: FieldMap, co: Coefficients, out_dir) -> list[Path]:
                 pm = fit["parameters"]
                 ax.plot(cgrid, f0_model(cgrid, pm["m"]["value"], pm["gamma"]["value"], pm["c_star"]["value"]),
                         "-", label=f"fit m={pm['m']['value']:.3g}, gamma={pm['gamma']['value']:.3g}")
+            elif fit:
+                ax.plot([], [], " ", label=f"{key.replace('fo_', 'f_o,')}: not fitted ({fit.get('reason')})")
+        ax.set_title(f"f_o with stresses from the {'DEM stress tensor' if rh.get('stress_source') == 'dem' else 'weight'}")
         ax.set_xlabel("c")
         ax.set_ylabel("f_o")
         ax.set_ylim(-0.1, 1.3)

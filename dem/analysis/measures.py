@@ -119,11 +119,26 @@ def _depth_integral(f_col, z_edges, z_lo, z_hi):
     return float(np.sum(np.nan_to_num(f_col) * (hi - lo)))
 
 
-def _section(c, v, z_edges, dx, spec, z_base):
+def _smooth_across(c, dx, d):
+    """c averaged over about one diameter across the width (bins narrower than d only), so the free
+    surface of a column does not depend on the bin width through the layering at a flat wall."""
+    k = int(round(d / dx))
+    if k <= 1:
+        return c
+    nx = c.shape[0]
+    out = np.empty_like(c)
+    for i in range(nx):
+        lo = min(max(i - k // 2, 0), nx - k)
+        out[i] = np.mean(c[lo:lo + k], axis=0)
+    return out
+
+
+def _section(c, v, z_edges, dx, spec, z_base, d):
     """Free surface, bed, depth and section integrals for one (c, v) map pair."""
     nx, nz = c.shape
     zc = 0.5 * (z_edges[1:] + z_edges[:-1])
-    zs = np.array([surface_elevation(c[i], zc, spec.surface_fraction) for i in range(nx)])
+    cs = _smooth_across(c, dx, d)
+    zs = np.array([surface_elevation(cs[i], zc, spec.surface_fraction) for i in range(nx)])
     if np.any(~np.isfinite(zs)):
         raise NoFlowError("a column of the section holds no particles")
     ks = [min(int(np.searchsorted(zc, zs[i])) - 1, nz - 1) for i in range(nx)]
@@ -148,10 +163,10 @@ def _section(c, v, z_edges, dx, spec, z_base):
     return zs, zb, h, v_surface, v_ref
 
 
-def _coefficients(c, v, z_edges, dx, d, spec, side_walls, c3d_wall=None, z_base=0.0):
+def _coefficients(c, v, z_edges, dx, d, spec, side_walls, c3d_wall=None, z_base=0.0, wall_layer=None):
     """All scalar coefficients (and profiles) for one map pair; pure function of arrays."""
     nx, nz = c.shape
-    zs, zb, h, v_surface, v_ref = _section(c, v, z_edges, dx, spec, z_base)
+    zs, zb, h, v_surface, v_ref = _section(c, v, z_edges, dx, spec, z_base, d)
     if np.any(h <= 0):
         raise MeasureError("the flowing layer has zero depth in some column (the bed reaches the free surface)")
     cv = c * np.nan_to_num(v)
@@ -184,12 +199,23 @@ def _coefficients(c, v, z_edges, dx, d, spec, side_walls, c3d_wall=None, z_base=
     out["v_surface_max"] = v_ref
     out["z_bed_mean"] = float(np.mean(zb))
     if walls:
-        # The wall layer one diameter wide, independent of the bin width (dem/analysis/wall_layer.py).
-        x_edges = np.arange(nx + 1) * dx
-        hw = wall_value(x_edges, h, d)
+        # The wall layer one diameter wide, independent of the bin width: the strips binned for it
+        # (fields.py), or, for maps without them, a quadratic through the first bins (wall_layer.py).
+        if wall_layer is not None:
+            cw, vw = wall_layer
+            zs_w = surface_elevation(cw, zc_all := 0.5 * (z_edges[1:] + z_edges[:-1]), spec.surface_fraction)
+            k_w = max(min(int(np.searchsorted(zc_all, zs_w)) - 1, nz - 1), 0)
+            crossing = _crossing_down(vw, zc_all, spec.velocity_threshold * v_ref, k_w)
+            zb_w = z_base if crossing is None else max(crossing, z_base)
+            hw = zs_w - zb_w
+            out["U_wall"] = _depth_integral(vw, z_edges, zb_w, zs_w) / hw
+            out["C_wall"] = _depth_integral(cw, z_edges, zb_w, zs_w) / hw
+        else:
+            x_edges = np.arange(nx + 1) * dx
+            hw = wall_value(x_edges, h, d)
+            out["U_wall"] = wall_value(x_edges, Iv, d) / hw
+            out["C_wall"] = wall_value(x_edges, Ic, d) / hw
         out["h_wall"] = hw
-        out["U_wall"] = wall_value(x_edges, Iv, d) / hw
-        out["C_wall"] = wall_value(x_edges, Ic, d) / hw
         out["r_h"] = out["h_mean"] / hw
         out["r_U"] = U / out["U_wall"]
         out["r_C"] = C / out["C_wall"]
@@ -314,8 +340,12 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
     c3d = fm.fields.get("c3d_wall")
     if z_base is None:
         z_base = float(fm.meta.get("base_top") or 0.0)
+    strips = "c_wall_layer" in fm.fields
+
+    def wall_maps(source):
+        return (source["c_wall_layer"], source["v_wall_layer"]) if strips else None
     total, profiles = _coefficients(fm.fields["c"], fm.fields["v"], fm.z_edges, dx, d, spec, geo.side_walls,
-                                    c3d, z_base)
+                                    c3d, z_base, wall_maps(fm.fields))
     nb = fm.blocks["c"].shape[0]
     per_block, block_profiles = [], []
     for b in range(nb):
@@ -324,7 +354,7 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
                 warnings.simplefilter("ignore", RuntimeWarning)
                 out, prof = _coefficients(fm.blocks["c"][b], fm.blocks["v"][b], fm.z_edges, dx, d, spec,
                                           geo.side_walls, fm.blocks["c3d_wall"][b] if c3d is not None else None,
-                                          z_base)
+                                          z_base, wall_maps({k: fm.blocks[k][b] for k in fm.blocks if "wall_layer" in k}))
         except MeasureError:
             out, prof = {}, None
         per_block.append(out)
@@ -375,7 +405,7 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
     svt["note"] = ("stderr of each coefficient from the first k of the n_blocks blocks; "
                    "for uncorrelated blocks it falls as 1/sqrt(sampled_time)")
 
-    sensitivity = _bed_sensitivity(fm, dx, d, spec, geo.side_walls, c3d, z_base, total)
+    sensitivity = _bed_sensitivity(fm, dx, d, spec, geo.side_walls, c3d, z_base, total, wall_maps(fm.fields))
     for name, rel in sensitivity["relative_change"].items():
         values["bed_sensitivity_" + name] = {"value": rel, "stderr": None}
     params = dict(spec.__dict__)
@@ -389,14 +419,15 @@ def measure(fm: FieldMap, spec: MeasureSpec = MeasureSpec(), *, wall_time_per_sa
                         wall_layer=wall_layer, sensitivity=sensitivity)
 
 
-def _bed_sensitivity(fm, dx, d, spec, side_walls, c3d, z_base, total) -> dict:
+def _bed_sensitivity(fm, dx, d, spec, side_walls, c3d, z_base, total, wall_maps) -> dict:
     """h, U, C and the ratios with the bed's velocity criterion swept over SENSITIVITY_THRESHOLDS;
     ``relative_change`` is (value at the largest - value at the smallest threshold) / value."""
     rows = {}
     for thr in SENSITIVITY_THRESHOLDS:
         alt = MeasureSpec(**{**spec.__dict__, "velocity_threshold": thr})
         try:
-            out, _ = _coefficients(fm.fields["c"], fm.fields["v"], fm.z_edges, dx, d, alt, side_walls, c3d, z_base)
+            out, _ = _coefficients(fm.fields["c"], fm.fields["v"], fm.z_edges, dx, d, alt, side_walls, c3d, z_base,
+                                   wall_maps)
         except MeasureError as exc:
             rows[f"{thr:g}"] = {"error": str(exc)}
             continue

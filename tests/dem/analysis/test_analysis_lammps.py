@@ -124,3 +124,22 @@ def test_f0_inputs_match_their_definitions_from_the_particles(tiny_run):
     np.testing.assert_allclose(prof["fo_tau"], f2(c[rows], e) * np.sqrt(T) * d * gd / np.asarray(prof["tau_over_rho"]),
                                rtol=2e-1)
     assert np.all(np.asarray(prof["p_over_rho"]) > 0)
+
+
+def test_wall_ratios_do_not_depend_on_the_bin_width(tiny_run):
+    # The wall values come from strips one diameter wide whatever the bins; r_h, r_U, r_C must
+    # move by less than their standard error between bins of d/2 and 2 d across the width.
+    from dem.analysis.measures import measure
+
+    frames = ParticleFrames.open(tiny_run / "particles.h5")
+    d = frames.scene["particles"]["diameter"]
+    got = {}
+    for width in (0.5, 1.0, 2.0):
+        co = measure(coarse_grain(frames, BinSpec(bin_width=width * d, bin_height=d, n_blocks=5, stress=False)))
+        got[width] = {k: (co[k], co.stderr(k)) for k in ("r_h", "r_U", "r_C")}
+    for k in ("r_h", "r_U", "r_C"):
+        # from d/2 to 2 d, against the larger of the two standard errors; and each against bins of d
+        move = abs(got[2.0][k][0] - got[0.5][k][0])
+        assert move < max(got[0.5][k][1], got[2.0][k][1]), (k, got)
+        for w in (0.5, 2.0):
+            assert abs(got[w][k][0] - got[1.0][k][0]) < got[1.0][k][1], (k, w, got)
