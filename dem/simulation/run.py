@@ -32,7 +32,7 @@ from dem.simulation import contact, contact_stress, force_balance, inputs, prefl
 from dem.simulation.lammps_session import LammpsError, clean_message, lammps_version, mpich_file, open_lammps
 from dem.simulation.overlaps import max_overlap
 from dem.simulation.scene import GRAVITY, Scene
-from dem.simulation.steady import ACCELERATING, ARRESTED, DECELERATING, STEADY, SteadyMonitor
+from dem.simulation.steady import ACCELERATING, ARRESTED, DECELERATING, STEADY, SteadyMonitor, wall_centre_ratio
 from granflow_io import temporary_path, write_text
 
 VERDICTS = ("steady", "arrested", "accelerating", "decelerating", "not_steady", "too_soft", "timestep_unsafe")
@@ -360,7 +360,9 @@ class _Runner:
         m = g["mass"][free]
         ke = 0.5 * float(np.sum(m * np.einsum("ij,ij->i", v, v)))
         vflow = float(np.sum(m * v[:, 1]) / max(np.sum(m), 1e-300))
-        self._wall_ratio = self._wall_centre_ratio(g["x"][free, 0], v[:, 1], m)
+        sc = self.scene
+        self._wall_ratio = (wall_centre_ratio(g["x"][free, 0], v[:, 1], m, sc.width_m, sc.d)
+                            if sc.walls.side_walls else None)
         self._progress(done, total, g, ke=ke, vflow=vflow)
         s = self.scene
         problem = None
@@ -378,21 +380,6 @@ class _Runner:
                            f"{s.impact_speed:.3g} m/s the timestep {self.dt:.3g} s was chosen for; "
                            "set run.impact_speed or lower the slope")
         return ke, vflow, problem
-
-    def _wall_centre_ratio(self, x, vy, m):
-        """Mean downstream velocity of the grains within one diameter of a side wall over that of
-        the central third (None without side walls): the wall layer's own steady-state series."""
-        s = self.scene
-        if not s.walls.side_walls:
-            return None
-        w, d = s.width_m, s.d
-        near = (x < d) | (x > w - d)
-        centre = np.abs(x - 0.5 * w) < w / 6
-        if not (near.any() and centre.any()):
-            return 0.0
-        v_centre = float(np.sum(m[centre] * vy[centre]) / np.sum(m[centre]))
-        v_wall = float(np.sum(m[near] * vy[near]) / np.sum(m[near]))
-        return v_wall / v_centre if abs(v_centre) > 1e-12 else 0.0
 
     def _record_forces(self, g) -> None:
         """Boundary forces on the free grains in this frame (every rank joins the gathers)."""

@@ -298,3 +298,17 @@ class SteadyMonitor:
         """The last judgement of every series, for run.json."""
         js = self.judgements() or {}
         return {k: j.to_dict() for k, j in js.items()}
+
+
+def wall_centre_ratio(x, vy, mass, width: float, d: float) -> float:
+    """Mass-weighted mean downstream velocity of the grains within one diameter of a side wall
+    over that of the central third of the width (0 when either group is empty or the centre
+    does not move): the wall layer's own steady-state series."""
+    x, vy, mass = np.asarray(x), np.asarray(vy), np.asarray(mass)
+    near = (x < d) | (x > width - d)
+    centre = np.abs(x - 0.5 * width) < width / 6
+    if not (near.any() and centre.any()):
+        return 0.0
+    v_centre = float(np.sum(mass[centre] * vy[centre]) / np.sum(mass[centre]))
+    v_wall = float(np.sum(mass[near] * vy[near]) / np.sum(mass[near]))
+    return v_wall / v_centre if abs(v_centre) > 1e-12 else 0.0

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from dem.simulation.steady import (ACCELERATING, ARRESTED, DECELERATING, FLOWING, STEADY, SteadyMonitor,
-                                   remaining_change, trend)
+                                   remaining_change, trend, wall_centre_ratio)
 
 CHECK = 0.01       # s between checks
 WINDOW = 0.4       # s
@@ -149,3 +149,13 @@ def test_acceleration_deceleration_and_arrest():
 def test_bad_parameters_say_which():
     with pytest.raises(ValueError, match="windows"):
         SteadyMonitor(WINDOW, TOL, 1e-3, windows=1)
+
+
+def test_wall_centre_ratio_of_a_known_layout():
+    # width 10 d: grains within one d of a wall move at 0.2, those in the central third at 0.5;
+    # the grain between them counts in neither group.
+    d = 1.0
+    x = np.array([0.5, 9.6, 3.0, 4.0, 5.0, 6.0])
+    vy = np.array([0.2, 0.2, 9.9, 0.5, 0.5, 0.5])
+    assert wall_centre_ratio(x, vy, np.ones(6), 10.0, d) == pytest.approx(0.4)
+    assert wall_centre_ratio(x[2:], vy[2:], np.ones(4), 10.0, d) == 0.0  # no grain at the walls
