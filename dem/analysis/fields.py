@@ -49,6 +49,8 @@ import h5py
 import numpy as np
 
 from dem.analysis import kernels
+from dem.analysis.sampling import (FieldSpecError, base_top, frame_indices, frozen_types, progress_bar,  # noqa: F401
+                                   reference_profile, sampling_window)
 from dem.particles.frames import ParticleFrames
 from granflow_io import atomic_path
 
@@ -58,8 +60,6 @@ C2D_STAR = 0.906
 FORMAT = "granflow.fields/1"
 
 
-class FieldSpecError(ValueError):
-    """A sampling or binning request that cannot be met; names the field, value and allowed range."""
 
 
 @dataclass(frozen=True)
@@ -271,101 +271,6 @@ class FieldMap:
 # --------------------------------------------------------------------------- coarse graining
 
 
-def _weir_span(scene: Mapping, geo: Geometry) -> tuple[float, float] | None:
-    """(y0, y1) of the weir block in m, as the run placed it (dem.scene.Scene.weir_span)."""
-    chan = (scene or {}).get("channel", {})
-    if not float(chan.get("weir_height", 0) or 0) > 0:
-        return None
-    try:
-        from dem.simulation.scene import Scene  # the one definition of where the weir sits
-
-        span = Scene.from_dict(dict(scene)).weir_span
-        if span is not None:
-            return float(span[0]), float(span[1])
-    except (ValueError, TypeError, KeyError, ImportError):
-        pass
-    # Partial scene (e.g. given with a LAMMPS dump): same rule, one diameter short of the boundary.
-    y1 = geo.length - geo.diameter
-    return y1 - float(chan.get("weir_thickness", 2.0)) * geo.diameter, y1
-
-
-def _sampling_window(spec: BinSpec, geo: Geometry, scene: Mapping) -> tuple[float, float, str]:
-    L = geo.length
-    exclude = spec.exclude_y
-    note = "whole periodic length"
-    span = _weir_span(scene, geo) if exclude is None and spec.weir_exclusion > 0 else None
-    if span is not None:
-        half = spec.weir_exclusion * geo.diameter
-        exclude = (span[0] - half, span[1] + half)
-        note = (f"weir block y in ({span[0]:g}, {span[1]:g}) m excluded with {spec.weir_exclusion:g} d "
-                "either side")
-    if exclude is None:
-        return 0.0, L, note
-    y0, y1 = exclude
-    if y0 < -L or y1 > 2 * L:
-        raise FieldSpecError(f"exclude_y = ({y0:g}, {y1:g}) m lies outside the box (periodic length {L:g} m)")
-    if y1 - y0 >= L - geo.diameter:
-        raise FieldSpecError(f"exclude_y = ({y0:g}, {y1:g}) m leaves less than one diameter of the "
-                             f"periodic length {L:g} m to sample (shorten the weir exclusion)")
-    if note.startswith("whole"):
-        note = f"y in ({y0:g}, {y1:g}) m excluded"
-    return y1 % L, (L - (y1 - y0)), note  # window start (mod L) and its length
-
-
-def _frame_indices(frames: ParticleFrames, spec: BinSpec) -> np.ndarray:
-    t = frames.times
-    idx = np.arange(frames.n_frames)
-    if spec.start_time is not None or spec.stop_time is not None:
-        if np.any(np.isnan(t)):
-            raise FieldSpecError("start_time/stop_time given but the frames have no times "
-                                 "(a LAMMPS dump without ITEM: TIME; pass its timestep)")
-        lo = -np.inf if spec.start_time is None else spec.start_time
-        hi = np.inf if spec.stop_time is None else spec.stop_time
-        idx = idx[(t >= lo) & (t <= hi)]
-        if idx.size == 0:
-            raise FieldSpecError(f"no frames in the time window [{lo:g}, {hi:g}] s "
-                                 f"(the file holds {t[0]:g} to {t[-1]:g} s)")
-    idx = idx[:: spec.stride]
-    if idx.size < spec.n_blocks:
-        raise FieldSpecError(f"n_blocks = {spec.n_blocks} needs at least as many frames; only {idx.size} "
-                             "selected (use fewer blocks, a smaller stride or a longer window)")
-    return idx
-
-
-FROZEN_TYPE = 2  # dem.simulation writes its base grains (rough base, frozen bed) as type 2
-
-
-def frozen_types(scene: Mapping, types: np.ndarray) -> tuple[int, ...]:
-    """Types of grains that cannot move: type 2 in a granflow scene with a rough base or a frozen bed."""
-    base = ((scene or {}).get("channel") or {}).get("base")
-    return (FROZEN_TYPE,) if base in ("rough", "bed") and np.any(types == FROZEN_TYPE) else ()
-
-
-def _base_top(frames: ParticleFrames, idx, frozen, radius) -> float | None:
-    """Mean top (z + r) of the frozen grains of the topmost layer (within one diameter of the
-    highest): the lowest elevation the bed can have (m); None without frozen grains."""
-    if not frozen:
-        return None
-    fr = next(frames.iter_frames(int(idx[0]), int(idx[0]) + 1))
-    mask = np.isin(frames.types, np.asarray(frozen))
-    top = fr.position[mask, 2] + radius[mask]
-    return float(np.mean(top[top >= top.max() - 2 * float(np.mean(radius[mask]))]))
-
-
-def _reference_profile(msum, mom, mz):
-    """Each column's mean velocity as points (mass-weighted mean grain height of a bin, its mean
-    velocity), for kernels._reference: (ref_z (nx, nz), ref_v (nx, nz, 3), ref_n (nx,))."""
-    nx, nz = msum.shape
-    ref_z, ref_v = np.zeros((nx, nz)), np.zeros((nx, nz, 3))
-    ref_n = np.zeros(nx, dtype=np.int64)
-    for i in range(nx):
-        filled = np.nonzero(msum[i] > 0)[0]
-        ref_n[i] = filled.size
-        ref_z[i, :filled.size] = mz[i, filled] / msum[i, filled]
-        ref_v[i, :filled.size] = mom[i, filled] / msum[i, filled, None]
-    return ref_z, ref_v, ref_n
-
-
 def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry: Geometry | None = None,
                  progress: bool = False) -> FieldMap:
     """Bin and time-average particle frames into a :class:`FieldMap` (streaming)."""
@@ -384,8 +289,8 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
                              f"(closest that does: {dx:g} m)")
     if dxw > geo.width:
         raise FieldSpecError(f"bin_width = {dxw:g} m exceeds the channel width {geo.width:g} m")
-    idx = _frame_indices(frames, spec)
-    y_lo, y_len, y_note = _sampling_window(spec, geo, frames.scene)
+    idx = frame_indices(frames, spec)
+    y_lo, y_len, y_note = sampling_window(spec, geo, frames.scene)
     types = frames.types
     frozen = frozen_types(frames.scene, types)
     if spec.types is None:  # every grain that can move
@@ -415,7 +320,7 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
             fr = next(frames.iter_frames(int(idx[k]), int(idx[k]) + 1))
             z_top = max(z_top, float(np.max(fr.position[select == 1, 2] + radius[select == 1])))
         z_top += 2 * d
-    base_top = _base_top(frames, idx, frozen, radius)
+    top_of_base = base_top(frames, idx, frozen, radius)
     nz = max(1, int(math.ceil(z_top / dzh - 1e-9)))
     z_edges = np.arange(nz + 1) * dzh
     x_edges = np.arange(nx + 1) * dx
@@ -458,7 +363,7 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     wacc = [np.zeros((nb, 1, nz)), np.zeros((nb, 1, nz)), np.zeros((nb, 1, nz, 3)), np.zeros((1, nz, 6)),
             np.zeros((1, nz, 6)), np.zeros((1, nz))]
     # Pass 1: volume, mass, momentum, mass-weighted height, stress, camera planes.
-    bar = _progress(2 * idx.size, progress)
+    bar = progress_bar(2 * idx.size, progress)
     for b, fr, pos, vel in frames_in_order():
         st = np.ascontiguousarray(fr.stress, dtype=np.float64) if with_stress else dummy_stress
         outside += kernels.bin_frame(pos, vel, radius, mass, st, select, 0.0, dx, nx, 0.0, dzh, nz,
@@ -477,7 +382,7 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
         bar.update(1)
     # Pass 2: velocity fluctuations about each column's time-averaged profile at each grain's own
     # height, so T and the kinetic stress hold no mean shear (nor variation along the flow).
-    ref = _reference_profile(msum.sum(0), mom.sum(0), mz.sum(0))
+    ref = reference_profile(msum.sum(0), mom.sum(0), mz.sum(0))
     scratch = [np.zeros((nx, nz)), np.zeros((nx, nz)), np.zeros((nx, nz, 3)), np.zeros((nx, nz, 6)), np.zeros((nx, nz))]
     for b, fr, pos, vel in frames_in_order():
         kernels.bin_frame(pos, vel, radius, mass, dummy_stress, select, 0.0, dx, nx, 0.0, dzh, nz,
@@ -540,7 +445,7 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
         frame_indices=[int(idx[0]), int(idx[-1]), int(spec.stride)], n_blocks=nb,
         frame_interval=dt_frame, y_window_note=y_note,
         types=list(spec.types) if spec.types else sorted(set(types[select == 1].tolist())),
-        frozen_types=list(frozen), base_top=base_top,
+        frozen_types=list(frozen), base_top=top_of_base,
         particle_volume=particle_volume, volume_outside_bins=outside / idx.size,
         camera_offset=offset, with_stress=with_stress, density_known=math.isfinite(density),
         kernel="exact sphere-rectangle volume in x-z; spherical-slab fraction in y",
@@ -551,19 +456,3 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
         time_window=(float(times[0]), float(times[-1])), y_window=(float(y_lo), float(y_lo + y_len)),
         geometry=geo, scene=dict(frames.scene or {}), meta=meta,
     )
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress(total, enabled):
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="binning frames", unit="frame")
