@@ -15,10 +15,14 @@ on n - 3 degrees of freedom for intervals), and the fit's quality is reported
 the fitted wall deficit a e^(-x/l) falls to ``tolerance``: L = l ln(|a| / tol)
 (0 when |a| < tol), with its standard error by the delta method from the
 covariance of (a, l). There is a plateau only when the band between the two
-L's is at least ``min_plateau`` wide by more than two standard errors of 2 L
-and the form describes the data (p-value of chi-square above 1e-3). A
-parabola across the width, which has no plateau at all, fits with l of the
-order of the width and gets "no plateau" (tests/dem/analysis/test_wall_layer.py).
+L's is at least ``min_plateau`` wide by more than two standard errors of 2 L,
+and the data are flat over it: every column inside the band within
+``tolerance`` of the bulk value, allowing two (chi-square scaled) standard
+errors. A parabola across the width, which has no plateau at all, fits with
+l of the order of the width and gets "no plateau"
+(tests/dem/analysis/test_wall_layer.py). The chi-square p-value says whether
+the exponential form describes the profile; it is reported, not required (a
+real wall layer with layering is never exactly exponential).
 
 Wall values. The value "at the wall" is the average over the layer of one
 diameter touching each wall (what a camera at the wall sees of the flow),
@@ -108,14 +112,20 @@ def fit_wall_layer(x_edges, values, stderr, width: float, d: float, tolerance: f
         L, L_se = 0.0, 0.0
     out["L"], out["L_stderr"] = float(L), L_se
     band = width - 2 * L
-    fits = p_value > 1e-3
-    if fits and band - 2 * (2 * L_se) >= min_plateau * d:
-        out["verdict"] = PLATEAU
-        out["plateau_width"] = float(band)
-    else:
-        out["reason"] = ("the wall-layer form does not describe the profile (chi-square p = %.2g)" % p_value
-                         if not fits else f"the central band {band / d:.3g} d (+- {4 * L_se / d:.2g} d) is narrower "
-                         f"than {min_plateau:g} d")
+    out["plateau_width"] = float(band)
+    if band - 2 * (2 * L_se) < min_plateau * d:
+        out["reason"] = f"the central band {band / d:.3g} d (+- {4 * L_se / d:.2g} d) is narrower than {min_plateau:g} d"
+        return out
+    # The band must be flat in the data too, not only in the fitted form: every column inside it
+    # within the tolerance of the bulk value, allowing two standard errors.
+    centres = 0.5 * (x_edges[1:] + x_edges[:-1])
+    inside = (centres >= L) & (centres <= width - L)
+    off = np.abs(y[inside] - f_b) - 2 * s[inside] * math.sqrt(max(red, 1.0))
+    if inside.any() and np.max(off) > tolerance * abs(f_b):
+        out["reason"] = (f"the profile is not flat over the fitted central band: a column deviates "
+                         f"{float(np.max(np.abs(y[inside] - f_b)) / abs(f_b)):.1%} from the bulk value")
+        return out
+    out["verdict"] = PLATEAU
     return out
 
 
