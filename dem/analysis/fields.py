@@ -8,15 +8,24 @@ independent of their number) and returns a frozen :class:`FieldMap`:
   integral of c over the bins is the particles' volume;
 - ``u, v, w``: mass-weighted (Favre) velocity across, along and normal to
   the bed (m/s); ``v`` is the downstream velocity;
-- ``T``: granular temperature, (1/3) of the mass-weighted velocity variance
-  about the time-averaged bin velocity (m^2/s^2; it includes the velocity
-  variation inside a bin under shear: about (dv/dz dz)^2 / 36 in T);
-- when asked: the kinetic stress ``P_kin_ab`` = rho c <v'_a v'_b> and the
+- ``T``: granular temperature, (1/3) of the mass-weighted mean square of the
+  velocity fluctuations about the local mean velocity at each grain's own
+  height (m^2/s^2): a second pass over the frames subtracts from every grain
+  its column's time-averaged profile, interpolated linearly between the
+  mass-weighted mean grain heights of the bins, so neither the mean shear
+  across a bin nor variation along the flow enters T (a linear shear without
+  fluctuations gives T = 0 to round-off);
+- when asked: the kinetic stress ``P_kin_ab`` = rho c <v'_a v'_b> (the same fluctuations) and the
   contact stress ``P_con_ab`` from per-atom stress (Pa, compression positive,
   ab in xx yy zz xy xz yz);
 - the camera's view at the side walls: ``c2d_wall`` (z), the area fraction of
   the discs cut by a plane at ``camera_offset`` from each wall, and
-  ``c3d_wall`` = 0.74 (c2d / 0.906)^(3/2) (thesis 6.2.14).
+  ``c3d_wall`` = 0.74 (c2d / 0.906)^(3/2) (thesis 6.2.14);
+- the wall layer: ``c_wall_layer`` and ``v_wall_layer`` (z), volume fraction
+  and mass-weighted downstream velocity of the strips one diameter wide
+  touching the side walls (both walls together), binned exactly like c
+  whatever the bin width, so the wall values of the measures do not depend on
+  it;
 
 Standard errors come from block averaging: the sampled frames are split into
 ``n_blocks`` consecutive blocks, each block gives its own estimate, and the
@@ -40,6 +49,8 @@ import h5py
 import numpy as np
 
 from dem.analysis import kernels
+from dem.analysis.sampling import (FieldSpecError, base_top, frame_indices, frozen_types, progress_bar,  # noqa: F401
+                                   reference_profile, sampling_window)
 from dem.particles.frames import ParticleFrames
 from granflow_io import atomic_path
 
@@ -49,8 +60,6 @@ C2D_STAR = 0.906
 FORMAT = "granflow.fields/1"
 
 
-class FieldSpecError(ValueError):
-    """A sampling or binning request that cannot be met; names the field, value and allowed range."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +77,8 @@ class BinSpec:
     start_time, stop_time : sampled time interval (default: all frames).
     stride : use every stride-th frame.
     n_blocks : blocks for the standard errors (>= 2).
-    types : particle types to include (default: all).
+    types : particle types to include (default: all that can move; the frozen base grains,
+        type 2 of a scene with a rough base or a frozen bed, are left out).
     stress : bin the stress (None: when the file has it).
     camera_offset : distance of the camera plane from each side wall
         (default: half a diameter, through the centres of touching grains).
@@ -156,7 +166,7 @@ def _readonly(a):
 class FieldMap:
     """Binned, time-averaged cross-section fields (x across the width, z normal to the bed).
 
-    ``fields[name]`` has shape (nx, nz) (``c2d_wall`` and ``c3d_wall``: (nz,));
+    ``fields[name]`` has shape (nx, nz) (``c2d_wall``, ``c3d_wall``, ``c_wall_layer``, ``v_wall_layer``: (nz,));
     ``stderr[name]`` its block-averaging standard error; ``blocks[name]`` the
     per-block estimates (n_blocks, ...); ``block_time`` the sampled simulated
     time in each block (s).
@@ -261,67 +271,6 @@ class FieldMap:
 # --------------------------------------------------------------------------- coarse graining
 
 
-def _weir_span(scene: Mapping, geo: Geometry) -> tuple[float, float] | None:
-    """(y0, y1) of the weir block in m, as the run placed it (dem.scene.Scene.weir_span)."""
-    chan = (scene or {}).get("channel", {})
-    if not float(chan.get("weir_height", 0) or 0) > 0:
-        return None
-    try:
-        from dem.simulation.scene import Scene  # the one definition of where the weir sits
-
-        span = Scene.from_dict(dict(scene)).weir_span
-        if span is not None:
-            return float(span[0]), float(span[1])
-    except (ValueError, TypeError, KeyError, ImportError):
-        pass
-    # Partial scene (e.g. given with a LAMMPS dump): same rule, one diameter short of the boundary.
-    y1 = geo.length - geo.diameter
-    return y1 - float(chan.get("weir_thickness", 2.0)) * geo.diameter, y1
-
-
-def _sampling_window(spec: BinSpec, geo: Geometry, scene: Mapping) -> tuple[float, float, str]:
-    L = geo.length
-    exclude = spec.exclude_y
-    note = "whole periodic length"
-    span = _weir_span(scene, geo) if exclude is None and spec.weir_exclusion > 0 else None
-    if span is not None:
-        half = spec.weir_exclusion * geo.diameter
-        exclude = (span[0] - half, span[1] + half)
-        note = (f"weir block y in ({span[0]:g}, {span[1]:g}) m excluded with {spec.weir_exclusion:g} d "
-                "either side")
-    if exclude is None:
-        return 0.0, L, note
-    y0, y1 = exclude
-    if y0 < -L or y1 > 2 * L:
-        raise FieldSpecError(f"exclude_y = ({y0:g}, {y1:g}) m lies outside the box (periodic length {L:g} m)")
-    if y1 - y0 >= L - geo.diameter:
-        raise FieldSpecError(f"exclude_y = ({y0:g}, {y1:g}) m leaves less than one diameter of the "
-                             f"periodic length {L:g} m to sample (shorten the weir exclusion)")
-    if note.startswith("whole"):
-        note = f"y in ({y0:g}, {y1:g}) m excluded"
-    return y1 % L, (L - (y1 - y0)), note  # window start (mod L) and its length
-
-
-def _frame_indices(frames: ParticleFrames, spec: BinSpec) -> np.ndarray:
-    t = frames.times
-    idx = np.arange(frames.n_frames)
-    if spec.start_time is not None or spec.stop_time is not None:
-        if np.any(np.isnan(t)):
-            raise FieldSpecError("start_time/stop_time given but the frames have no times "
-                                 "(a LAMMPS dump without ITEM: TIME; pass its timestep)")
-        lo = -np.inf if spec.start_time is None else spec.start_time
-        hi = np.inf if spec.stop_time is None else spec.stop_time
-        idx = idx[(t >= lo) & (t <= hi)]
-        if idx.size == 0:
-            raise FieldSpecError(f"no frames in the time window [{lo:g}, {hi:g}] s "
-                                 f"(the file holds {t[0]:g} to {t[-1]:g} s)")
-    idx = idx[:: spec.stride]
-    if idx.size < spec.n_blocks:
-        raise FieldSpecError(f"n_blocks = {spec.n_blocks} needs at least as many frames; only {idx.size} "
-                             "selected (use fewer blocks, a smaller stride or a longer window)")
-    return idx
-
-
 def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry: Geometry | None = None,
                  progress: bool = False) -> FieldMap:
     """Bin and time-average particle frames into a :class:`FieldMap` (streaming)."""
@@ -340,11 +289,14 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
                              f"(closest that does: {dx:g} m)")
     if dxw > geo.width:
         raise FieldSpecError(f"bin_width = {dxw:g} m exceeds the channel width {geo.width:g} m")
-    idx = _frame_indices(frames, spec)
-    y_lo, y_len, y_note = _sampling_window(spec, geo, frames.scene)
+    idx = frame_indices(frames, spec)
+    y_lo, y_len, y_note = sampling_window(spec, geo, frames.scene)
     types = frames.types
-    select = np.ones(frames.n_particles, dtype=np.uint8) if spec.types is None else \
-        np.isin(types, np.asarray(spec.types)).astype(np.uint8)
+    frozen = frozen_types(frames.scene, types)
+    if spec.types is None:  # every grain that can move
+        select = (~np.isin(types, np.asarray(frozen, dtype=types.dtype))).astype(np.uint8)
+    else:
+        select = np.isin(types, np.asarray(spec.types)).astype(np.uint8)
     if not select.any():
         raise FieldSpecError(f"types = {spec.types!r}: no particle of those types (present: {sorted(set(types.tolist()))})")
     radius = np.ascontiguousarray(frames.radius, dtype=np.float64)
@@ -368,6 +320,7 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
             fr = next(frames.iter_frames(int(idx[k]), int(idx[k]) + 1))
             z_top = max(z_top, float(np.max(fr.position[select == 1, 2] + radius[select == 1])))
         z_top += 2 * d
+    top_of_base = base_top(frames, idx, frozen, radius)
     nz = max(1, int(math.ceil(z_top / dzh - 1e-9)))
     z_edges = np.arange(nz + 1) * dzh
     x_edges = np.arange(nx + 1) * dx
@@ -392,25 +345,49 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     planes = (offset, geo.width - offset) if geo.side_walls else ()
     dummy_stress = np.zeros((1, 6))
     kernels.warm_up()
-    bar = _progress(idx.size, progress)
+    mz = np.zeros((nb, nx, nz))
+    no_ref = (np.zeros((1, 1)), np.zeros((1, 1, 3)), np.zeros(nx, dtype=np.int64))
     lo_i, hi_i = int(idx[0]), int(idx[-1]) + 1
-    # idx is a contiguous range of frames taken every stride-th (times never decrease).
-    for n_read, fr in enumerate(frames.iter_frames(lo_i, hi_i, spec.stride)):
-        b = int(block_of[n_read])
-        pos = np.ascontiguousarray(fr.position, dtype=np.float64)
-        vel = np.ascontiguousarray(fr.velocity, dtype=np.float64)
+
+    def frames_in_order():
+        # idx is a contiguous range of frames taken every stride-th (times never decrease).
+        for n_read, fr in enumerate(frames.iter_frames(lo_i, hi_i, spec.stride)):
+            pos = np.ascontiguousarray(fr.position, dtype=np.float64)
+            if pos.shape[0] and not geo.side_walls:
+                pos = pos.copy()
+                pos[:, 0] %= geo.width
+            yield int(block_of[n_read]), fr, pos, np.ascontiguousarray(fr.velocity, dtype=np.float64)
+
+    # The wall layers: strips one diameter wide at each side wall, whatever the bin width.
+    strips = (0.0, geo.width - d) if geo.side_walls and geo.width >= 2 * d else ()
+    wacc = [np.zeros((nb, 1, nz)), np.zeros((nb, 1, nz)), np.zeros((nb, 1, nz, 3)), np.zeros((1, nz, 6)),
+            np.zeros((1, nz, 6)), np.zeros((1, nz))]
+    # Pass 1: volume, mass, momentum, mass-weighted height, stress, camera planes.
+    bar = progress_bar(2 * idx.size, progress)
+    for b, fr, pos, vel in frames_in_order():
         st = np.ascontiguousarray(fr.stress, dtype=np.float64) if with_stress else dummy_stress
-        if pos.shape[0] and not geo.side_walls:
-            pos = pos.copy()
-            pos[:, 0] %= geo.width
         outside += kernels.bin_frame(pos, vel, radius, mass, st, select, 0.0, dx, nx, 0.0, dzh, nz,
-                                     y_lo, y_len, geo.length, not geo.side_walls, True, with_stress,
-                                     vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else sts[0])
+                                     y_lo, y_len, geo.length, not geo.side_walls, False, with_stress,
+                                     vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else sts[0], mz[b],
+                                     False, *no_ref)
         for px in planes:
             kernels.plane_area(pos, radius, select, px, 0.0, dzh, nz, y_lo, y_len, geo.length, area[b])
+        for x0 in strips:
+            kernels.bin_frame(pos, vel, radius, mass, dummy_stress, select, x0, d, 1, 0.0, dzh, nz,
+                              y_lo, y_len, geo.length, False, False, False, wacc[0][b], wacc[1][b], wacc[2][b],
+                              wacc[3], wacc[4], wacc[5], False, *no_ref)
         nfr[b] += 1
         tmin[b] = min(tmin[b], fr.time)
         tmax[b] = max(tmax[b], fr.time)
+        bar.update(1)
+    # Pass 2: velocity fluctuations about each column's time-averaged profile at each grain's own
+    # height, so T and the kinetic stress hold no mean shear (nor variation along the flow).
+    ref = reference_profile(msum.sum(0), mom.sum(0), mz.sum(0))
+    scratch = [np.zeros((nx, nz)), np.zeros((nx, nz)), np.zeros((nx, nz, 3)), np.zeros((nx, nz, 6)), np.zeros((nx, nz))]
+    for b, fr, pos, vel in frames_in_order():
+        kernels.bin_frame(pos, vel, radius, mass, dummy_stress, select, 0.0, dx, nx, 0.0, dzh, nz,
+                          y_lo, y_len, geo.length, not geo.side_walls, True, False,
+                          scratch[0], scratch[1], scratch[2], mom2[b], scratch[3], scratch[4], True, *ref)
         bar.update(1)
     bar.close()
 
@@ -419,15 +396,14 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     dt_frame = float(np.median(np.diff(times))) if idx.size > 1 and np.all(np.isfinite(times)) else np.nan
     block_time = nfr * dt_frame  # each frame stands for one sampling interval
 
-    def derive(vol, msum, mom, mom2, sts, area, n):
+    def derive(vol, msum, mom, mom2, sts, area, n, wvol, wmsum, wmom):
         out = {}
         with np.errstate(invalid="ignore", divide="ignore"):
             out["c"] = vol / (n * vbin)
             vel = mom / msum[..., None]
             out["u"], out["v"], out["w"] = vel[..., 0], vel[..., 1], vel[..., 2]
-            # Mass-weighted covariance about the (time-averaged) bin velocity.
-            pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-            cov = np.stack([mom2[..., q] / msum - vel[..., a] * vel[..., b] for q, (a, b) in enumerate(pairs)], -1)
+            # Mass-weighted covariance of the fluctuations about the local mean at each grain's height.
+            cov = mom2 / msum[..., None]
             out["T"] = np.maximum(cov[..., 0] + cov[..., 1] + cov[..., 2], 0.0) / 3.0
             if with_stress:
                 rho_c = msum / (n * vbin)  # kg/m^3 of bin volume
@@ -438,11 +414,15 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
                 c2d = area / (n * len(planes) * y_len * dzh)
                 out["c2d_wall"] = c2d
                 out["c3d_wall"] = C3D_STAR * (c2d / C2D_STAR) ** 1.5
+            if strips:
+                out["c_wall_layer"] = wvol[0] / (n * len(strips) * d * dzh * y_len)
+                out["v_wall_layer"] = wmom[0, :, 1] / wmsum[0]
         return out
 
     total = derive(vol.sum(0), msum.sum(0), mom.sum(0), mom2.sum(0), sts.sum(0) if with_stress else None,
-                   area.sum(0), int(nfr.sum()))
-    per_block = [derive(vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else None, area[b], int(nfr[b]))
+                   area.sum(0), int(nfr.sum()), wacc[0].sum(0), wacc[1].sum(0), wacc[2].sum(0))
+    per_block = [derive(vol[b], msum[b], mom[b], mom2[b], sts[b] if with_stress else None, area[b], int(nfr[b]),
+                        wacc[0][b], wacc[1][b], wacc[2][b])
                  for b in range(nb)]
     fields, stderr, blocks = {}, {}, {}
     for name, val in total.items():
@@ -463,7 +443,9 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
     meta = dict(
         source=str(frames.path), source_kind=frames.source, lammps_version=frames.lammps_version,
         frame_indices=[int(idx[0]), int(idx[-1]), int(spec.stride)], n_blocks=nb,
-        frame_interval=dt_frame, y_window_note=y_note, types=list(spec.types) if spec.types else "all",
+        frame_interval=dt_frame, y_window_note=y_note,
+        types=list(spec.types) if spec.types else sorted(set(types[select == 1].tolist())),
+        frozen_types=list(frozen), base_top=top_of_base,
         particle_volume=particle_volume, volume_outside_bins=outside / idx.size,
         camera_offset=offset, with_stress=with_stress, density_known=math.isfinite(density),
         kernel="exact sphere-rectangle volume in x-z; spherical-slab fraction in y",
@@ -474,19 +456,3 @@ def coarse_grain(frames: ParticleFrames, spec: BinSpec = BinSpec(), *, geometry:
         time_window=(float(times[0]), float(times[-1])), y_window=(float(y_lo), float(y_lo + y_len)),
         geometry=geo, scene=dict(frames.scene or {}), meta=meta,
     )
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def _progress(total, enabled):
-    if not enabled:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc="binning frames", unit="frame")

@@ -55,7 +55,7 @@ def test_periodic_width_has_no_side_walls():
 def test_side_walls_fixed_boundary():
     text = render(scene())
     assert re.search(r"^boundary\s+f p fm", text, re.M)
-    assert re.search(r"^fix\s+sidewalls free wall/gran granular .* xplane 0.0 0.015$", text, re.M)
+    assert re.search(r"^fix\s+sidewalls free wall/gran granular .* xplane 0.0 0.015 contacts$", text, re.M)
 
 
 def test_weir_only_with_weir():
@@ -88,7 +88,8 @@ def test_size_distribution_only_when_spread():
 
 def test_stress_only_when_sampled():
     plain = render(scene())
-    assert "stress/atom" not in plain and " contacts" not in plain
+    assert "stress/atom" not in plain
+    assert plain.count(" contacts") == 2  # the force balance needs the wall contacts in every run
     text = render(scene(sampling={"stress": True}))
     assert "compute         pairstress all stress/atom NULL pair" in text
     assert text.count(" contacts") == 2  # base and side walls

@@ -10,7 +10,8 @@ import pytest
 
 from dem.particles.frames import ParticleFrames
 from dem.simulation.lammps_session import mpich_file
-from dem.simulation.run import launcher_command, run_scene
+from dem.simulation.launch import launcher_command
+from dem.simulation.run import run_scene
 from dem.simulation.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[3]
