@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import stats
 import pytest
 
 from continuum.models.closures import C_STAR_MAX
@@ -82,17 +83,23 @@ def test_intervals_are_student_t_with_the_fit_dof():
 
 
 def test_prediction_error_of_the_ratios_uses_the_dof():
-    runs = synthetic_runs(4, n=6, widths=(12.0,))                 # one width: r = b0 + b1 ln(h/d)
+    runs = synthetic_runs(4, n=6, widths=(12.0,))                 # one width: r = r_inf + b (h/d - 8)
     cl = calibrate_runs(runs, target_width=0.012, target_depth=8.0)
     ex = cl["fit_quality"]["ratios"]["r_U"]["extrapolation"]
-    # independent: numpy's least squares, s^2 = SSR / (n - 2), prediction variance x^T cov x + s^2
-    x = np.log(runs["h_mean"].to_numpy() / 1e-3)
-    A = np.column_stack([np.ones(6), x])
-    coef, ssr, *_ = np.linalg.lstsq(A, runs["r_U"].to_numpy(), rcond=None)
+    # independent: numpy's weighted least squares, s^2 = chi^2 / (n - 2), confidence variance
+    # x^T cov x, prediction variance x^T cov x + s^2 sigma^2 (a typical run's error)
+    x = runs["h_mean"].to_numpy() / 1e-3 - 8.0
+    y = runs["r_U"].to_numpy()
+    sig = runs["r_U_stderr"].to_numpy() if "r_U_stderr" in runs else np.ones(6)
+    A = np.column_stack([np.ones(6), x]) / sig[:, None]
+    coef, ssr, *_ = np.linalg.lstsq(A, y / sig, rcond=None)
     s2 = float(ssr[0]) / 4
-    xt = np.array([1.0, math.log(8.0)])
-    se = math.sqrt(xt @ np.linalg.inv(A.T @ A) @ xt * s2 + s2)
+    cov = np.linalg.inv(A.T @ A) * s2
+    xt = np.array([1.0, 0.0])
+    se = math.sqrt(xt @ cov @ xt)
+    half = stats.t.ppf(0.975, 4) * math.sqrt(se ** 2 + s2 * float(np.median(sig ** 2)))
     assert ex["value"] == pytest.approx(xt @ coef) and ex["stderr"] == pytest.approx(se)
+    assert ex["prediction_interval"][1] - ex["value"] == pytest.approx(half)
     assert ex["dof"] == 4 and ex["constrained"]
 
 
