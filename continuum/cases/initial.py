@@ -74,8 +74,42 @@ def sw_simple_wave(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
     return {"h": h, "u": u, "b": np.zeros_like(x)}
 
 
+def swashes_bump_bed(x: np.ndarray) -> np.ndarray:
+    """The bump of the SWASHES bump cases (Delestre et al. 2013) on [0, 25] m: max(0, 0.2 - 0.05 (x - 10)^2)."""
+    return np.maximum(0.0, 0.2 - 0.05 * (x - 10.0) ** 2)
+
+
+def sw_lake_bump(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
+    """A lake at rest at level eta over the SWASHES bump (eta = 0.1 m: the bump emerges)."""
+    eta = _number(table, "eta", 0.1)
+    b = swashes_bump_bed(x)
+    return {"h": np.maximum(eta - b, 0.0), "u": np.zeros_like(x), "b": b}
+
+
+def thacker_state(x: np.ndarray, t: float, g: float, h0: float = 0.5, a: float = 1.0, length: float = 4.0,
+                  amplitude: float = 0.5):
+    """Thacker's (1981) planar free surface oscillating in the parabolic bowl
+    b = h0 ((x - L/2)^2 / a^2 - 1): the water body keeps its shape and slides as a whole,
+    its centre at X_c(t) = -amplitude cos(omega t) from the bowl's axis, omega = sqrt(2 g h0) / a,
+    with the uniform velocity dX_c/dt where wet. Returns (h, u, b); the defaults are SWASHES's."""
+    omega = math.sqrt(2.0 * g * h0) / a
+    xs = x - 0.5 * length
+    centre = -amplitude * math.cos(omega * t)
+    b = h0 * (xs * xs / (a * a) - 1.0)
+    h = np.maximum(h0 * (1.0 - (xs - centre) ** 2 / (a * a)), 0.0)
+    u = np.where(h > 0.0, amplitude * omega * math.sin(omega * t), 0.0)
+    return h, u, b
+
+
+def sw_thacker(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
+    h, u, b = thacker_state(x, 0.0, params["g"], _number(table, "h0", 0.5), _number(table, "a", 1.0),
+                            _number(table, "length", 4.0), _number(table, "amplitude", 0.5))
+    return {"h": h, "u": u, "b": b}
+
+
 INITIAL_KINDS: dict[str, dict[str, Callable]] = {
-    "shallow_water": {"riemann": sw_riemann, "leveque": sw_leveque, "simple_wave": sw_simple_wave},
+    "shallow_water": {"riemann": sw_riemann, "leveque": sw_leveque, "simple_wave": sw_simple_wave,
+                      "lake_bump": sw_lake_bump, "thacker": sw_thacker},
 }
 
 

@@ -143,13 +143,38 @@ def _hllem(model, ql, qr, fl, fr, p):
 
 
 @nb.njit(cache=True)
-def fluctuations_fluxes(solver, model, ql, qr, fl, fr, p):
-    """(D-, D+, signal speed) for the interface (ql, qr) whose fluxes fl, fr are known."""
+def _solve(solver, model, ql, qr, fl, fr, p):
     if solver == RUSANOV:
         return _rusanov(model, ql, qr, fl, fr, p)
     if solver == OSHER:
         return _osher(model, ql, qr, fl, fr, p)
     return _hllem(model, ql, qr, fl, fr, p)
+
+
+@nb.njit(cache=True)
+def fluctuations_fluxes(solver, model, ql, qr, fl, fr, p):
+    """(D-, D+, signal speed) for the interface (ql, qr) whose fluxes fl, fr are known.
+
+    Where the model reconstructs the interface (shallow water at a bed step: the
+    hydrostatic reconstruction, see ``shallow_water.hydrostatic_states``) the solver
+    works on the reconstructed states ql*, qr* and each side gets back the difference
+    between its own flux and that of its reconstructed state, plus the bed's thrust:
+
+        D- = D-(ql*, qr*) + F(ql*) - F(ql) + T_l,   D+ = D+(ql*, qr*) + F(qr) - F(qr*) - T_r,
+
+    i.e. the flux form F_{i+1/2}^{L,R} = F(ql*, qr*) + T_{l,r} of Audusse et al. (2004).
+    The conservative components keep one flux per face; D- + D+ is then the
+    reconstruction's bed term, not the straight-path integral.
+    """
+    changed, qls, qrs, tl, tr = mt.hydrostatic_states(model, ql, qr, p)
+    if not changed:
+        return _solve(solver, model, ql, qr, fl, fr, p)
+    fls = mt.flux(model, qls, p)
+    frs = mt.flux(model, qrs, p)
+    dm, dp, s = _solve(solver, model, qls, qrs, fls, frs, p)
+    dm = (dm[0] + fls[0] - fl[0] + tl[0], dm[1] + fls[1] - fl[1] + tl[1], dm[2] + fls[2] - fl[2] + tl[2])
+    dp = (dp[0] + fr[0] - frs[0] - tr[0], dp[1] + fr[1] - frs[1] - tr[1], dp[2] + fr[2] - frs[2] - tr[2])
+    return dm, dp, s
 
 
 @nb.njit(cache=True)

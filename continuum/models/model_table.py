@@ -12,7 +12,8 @@ max_abs_speed(q, p); signal_speeds(ql, qr, p) -> (s_left, s_right);
 abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength,
 bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
 strength) for at most one linearly degenerate field across an interface (HLLEM);
-dissipation_jump(ql, qr, p); to_reconstruction(q, p) / from_reconstruction(w, p);
+dissipation_jump(ql, qr, p); hydrostatic_states(ql, qr, p) -> (changed, ql*, qr*, thrust_l,
+thrust_r), the interface states the Riemann solver sees (wet/dry fronts); to_reconstruction(q, p) / from_reconstruction(w, p);
 admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, p, dt) -> (q_new, volume removed);
 predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
 jacobian(q, p, a) fills a 3x3 array (off the hot path).
@@ -122,6 +123,16 @@ def bed_jump(model, ql, qr, p):
     if model == GRANULAR:
         return gw.bed_jump(ql, qr, p)
     return 0.0
+
+
+@nb.njit(cache=True)
+def hydrostatic_states(model, ql, qr, p):
+    """(changed, ql*, qr*, thrust_l, thrust_r): the states the Riemann solver sees at an interface
+    and the bed's thrust on each side (shallow water: hydrostatic reconstruction at bed steps;
+    the others: the states themselves, changed = False)."""
+    if model == SHALLOW_WATER:
+        return sw.hydrostatic_states(ql, qr, p)
+    return False, ql, qr, _ZERO, _ZERO
 
 
 @nb.njit(cache=True)

@@ -74,7 +74,8 @@ def max_abs_speed(q, p):
 def signal_speeds(ql, qr, p):
     """Bounds (s_left, s_right) of the wave speeds of the Riemann problem (ql, qr).
 
-    Einfeldt-type bounds, with the dry-front speeds u -/+ 2c when one side is dry.
+    Einfeldt-type bounds, with the dry-front speeds u -/+ 2c when one side is dry, and the
+    states' own speeds when both sides are films thinner than h_dry.
     """
     g = p[P_GRAVITY]
     h_dry = p[P_H_DRY]
@@ -85,7 +86,9 @@ def signal_speeds(ql, qr, p):
     cl = math.sqrt(g * hl)
     cr = math.sqrt(g * hr)
     if hl <= h_dry and hr <= h_dry:
-        return 0.0, 0.0
+        # a film on both sides: the bounds must still cover its velocities, or Rusanov's
+        # dissipation vanishes and the central flux drains a film below zero
+        return min(ul - cl, ur - cr), max(ul + cl, ur + cr)
     if hl <= h_dry:
         return ur - 2.0 * cr, ur + cr
     if hr <= h_dry:
@@ -144,6 +147,44 @@ def intermediate_field(ql, qr, p):
 
 
 @nb.njit(cache=True)
+def hydrostatic_states(ql, qr, p):
+    """Hydrostatic reconstruction of an interface (Audusse, Bouchut, Bristeau, Klein and
+    Perthame 2004): both states are lowered onto the higher bed b* = max(b_l, b_r), keeping
+    their free surface and velocity, h* = max(0, h + b - b*). The Riemann solver then sees a
+    flat bed; the bed's thrust on each side is the pressure difference g (h^2 - h*^2) / 2.
+
+    Returns (changed, ql*, qr*, thrust_l, thrust_r). A lake at rest, wet or against a dry
+    bed above its surface, gives h*_l = h*_r (or both zero) and no fluctuation; the
+    clipping at zero is what keeps the depth non-negative at a shoreline, where
+    diffusing the free surface (as the plain path-conservative solvers do) moves water
+    onto the dry side of a step.
+    """
+    bl = ql[2]
+    br = qr[2]
+    if bl == br:
+        return False, ql, qr, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    h_dry = p[P_H_DRY]
+    half_g = 0.5 * p[P_GRAVITY]
+    hl = max(ql[0], 0.0)
+    hr = max(qr[0], 0.0)
+    if bl < br:
+        b_star = br
+        hl_star = max(0.0, (hl + bl) - br)
+        hr_star = hr
+    else:
+        b_star = bl
+        hl_star = hl
+        hr_star = max(0.0, (hr + br) - bl)
+    ul = _velocity(hl, ql[1], h_dry)
+    ur = _velocity(hr, qr[1], h_dry)
+    qls = (hl_star, hl_star * ul, b_star)
+    qrs = (hr_star, hr_star * ur, b_star)
+    thrust_l = (0.0, half_g * (hl * hl - hl_star * hl_star), 0.0)
+    thrust_r = (0.0, half_g * (hr * hr - hr_star * hr_star), 0.0)
+    return True, qls, qrs, thrust_l, thrust_r
+
+
+@nb.njit(cache=True)
 def dissipation_jump(ql, qr, p):
     """The jump Rusanov's viscosity acts on: free surface, discharge, no bed.
 
@@ -154,13 +195,17 @@ def dissipation_jump(ql, qr, p):
 
 @nb.njit(cache=True)
 def to_reconstruction(q, p):
-    """Reconstruct (eta, hu, b): eta is flat at rest, which keeps well-balancing."""
-    return (q[0] + q[2], q[1], q[2])
+    """Reconstruct (eta, u, b): eta is flat at rest, which keeps well-balancing; the velocity
+    rather than the discharge, because near a shoreline a face depth can be far below the
+    cell's, and a discharge reconstructed on its own then gives the face a velocity many
+    times any in the flow (thin jets running up a dry slope, and a collapsing time step)."""
+    return (q[0] + q[2], _velocity(q[0], q[1], p[P_H_DRY]), q[2])
 
 
 @nb.njit(cache=True)
 def from_reconstruction(w, p):
-    return (w[0] - w[2], w[1], w[2])
+    h = w[0] - w[2]
+    return (h, h * w[1], w[2])
 
 
 @nb.njit(cache=True)

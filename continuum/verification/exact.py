@@ -149,3 +149,97 @@ class ExactRiemann:
         if s <= us + cs:
             return hs, us
         return self._right_fan(s)
+
+
+@dataclass(frozen=True)
+class DryBedStepRiemann:
+    """Exact dam break from still water (h_l on b = 0, x < x0) onto a dry bed at b = step (x > x0).
+
+    The bed step is a stationary wave across which the discharge q and the energy
+    u^2/2 + g (h + b) are conserved (LeFloch and Thanh 2011; Alcrudo and Benkhaldoun 2001
+    for the step over a wet bed). With a dry right side the flow beyond the step is a
+    rarefaction into the dry bed, which must start at speed >= 0:
+    - step up (step > 0): the left rarefaction leaves a subcritical state 1 at the step's
+      foot, which climbs to a critical state 2 (u2 = c2) on top; a fan from 2 then runs
+      out to the dry front at 3 c2 (the critical flow is the largest discharge that can
+      climb the step, and the only one a fan starting at speed 0 can carry away).
+    - step down: the left fan reaches critical flow at the step's top (u1 = c1 = 2 c_l / 3),
+      which drops to a supercritical state 2 at the foot; its fan runs to the front u2 + 2 c2.
+    - h_l <= step: the water is a lake at rest against the step.
+    """
+
+    h_l: float
+    step: float
+    g: float = 9.81
+    x0: float = 0.0
+
+    def __post_init__(self):
+        if not self.h_l > 0:
+            raise ValueError(f"exact bed step: h_l = {self.h_l} must be > 0")
+
+    @property
+    def at_rest(self) -> bool:
+        return self.step >= self.h_l
+
+    def states(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        """(h1, u1) at the left of the step and (h2, u2) at its right."""
+        from scipy.optimize import brentq
+
+        g, hl, dz = self.g, self.h_l, self.step
+        cl = math.sqrt(g * hl)
+        if self.at_rest:
+            return (hl, 0.0), (0.0, 0.0)
+        if dz >= 0.0:
+            def energy_excess(c1):   # state 1 on the left fan, u1 = 2 (c_l - c1); state 2 critical
+                u1 = 2.0 * (cl - c1)
+                q = c1 * c1 / g * u1
+                h2 = (q * q / g) ** (1.0 / 3.0)
+                return 0.5 * u1 * u1 + c1 * c1 - 1.5 * g * h2 - g * dz
+            lo, hi = 2.0 * cl / 3.0, cl
+            c1 = lo if dz == 0.0 else brentq(energy_excess, lo, hi, xtol=1e-15, rtol=1e-15)
+            u1 = 2.0 * (cl - c1)
+            h1 = c1 * c1 / g
+            q = h1 * u1
+            h2 = (q * q / g) ** (1.0 / 3.0)
+            return (h1, u1), (h2, q / h2)
+        c1 = 2.0 * cl / 3.0
+        h1, u1 = c1 * c1 / g, c1
+        q = h1 * u1
+        energy = 0.5 * u1 * u1 + g * h1 - g * dz   # dz < 0: the foot is lower
+        # supercritical root of u^2/2 + g h = energy with u = q / h: h below the critical depth
+        h_crit = (q * q / g) ** (1.0 / 3.0)
+        h2 = brentq(lambda h: 0.5 * q * q / (h * h) + g * h - energy, 1e-12 * h_crit, h_crit,
+                    xtol=1e-15, rtol=1e-15)
+        return (h1, u1), (h2, q / h2)
+
+    def sample(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Depth and velocity at positions x and time t > 0."""
+        xi = (np.asarray(x, dtype=np.float64) - self.x0) / t
+        g = self.g
+        cl = math.sqrt(g * self.h_l)
+        h = np.zeros_like(xi)
+        u = np.zeros_like(xi)
+        left = xi < 0.0
+        if self.at_rest:
+            h[left] = self.h_l
+            return h, u
+        (h1, u1), (h2, u2) = self.states()
+        c1, c2 = math.sqrt(g * h1), math.sqrt(g * h2)
+        # left of the step: still water, the fan u + 2c = 2 c_l between -c_l and u1 - c1, then state 1
+        c_fan = (2.0 * cl - xi) / 3.0
+        still = left & (xi <= -cl)
+        fan = left & (xi > -cl) & (xi < u1 - c1)
+        one = left & (xi >= u1 - c1)
+        h[still] = self.h_l
+        h[fan] = c_fan[fan] ** 2 / g
+        u[fan] = xi[fan] + c_fan[fan]
+        h[one], u[one] = h1, u1
+        # right of the step: state 2 up to its fan's tail u2 - c2, the fan u + 2c = u2 + 2 c2, dry ahead
+        r_inv = u2 + 2.0 * c2
+        c_fan = (r_inv - xi) / 3.0
+        two = ~left & (xi <= u2 - c2)
+        fan = ~left & (xi > u2 - c2) & (xi < r_inv)
+        h[two], u[two] = h2, u2
+        h[fan] = c_fan[fan] ** 2 / g
+        u[fan] = xi[fan] + c_fan[fan]
+        return h, u
