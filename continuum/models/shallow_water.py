@@ -147,41 +147,82 @@ def intermediate_field(ql, qr, p):
 
 
 @nb.njit(cache=True)
-def hydrostatic_states(ql, qr, p):
-    """Hydrostatic reconstruction of an interface (Audusse, Bouchut, Bristeau, Klein and
-    Perthame 2004): both states are lowered onto the higher bed b* = max(b_l, b_r), keeping
-    their free surface and velocity, h* = max(0, h + b - b*). The Riemann solver then sees a
-    flat bed; the bed's thrust on each side is the pressure difference g (h^2 - h*^2) / 2.
+def _climbed_depth(h, hu, u, db, g):
+    """Depth of the flow (h, hu) after climbing db >= 0 at constant discharge and energy
+    u^2/2 + g (h + b), on the flow's own branch (sub- or supercritical); -1 if it cannot
+    climb (its energy is below the critical energy on the higher bed). Newton's method on
+    the convex f(d) = g d + hu^2 / (2 d^2) - E, started on the side where it converges
+    monotonically (above the root for subcritical, below it for supercritical flow)."""
+    q2 = hu * hu
+    energy = 0.5 * u * u + g * (h - db)
+    if energy <= 0.0:
+        return -1.0
+    d_crit = (q2 / g) ** (1.0 / 3.0)
+    if 1.5 * g * d_crit > energy:
+        return -1.0
+    if u * u < g * h:
+        d = energy / g
+    else:
+        d = abs(hu) / math.sqrt(2.0 * energy)
+    for _ in range(60):
+        f = g * d + 0.5 * q2 / (d * d) - energy
+        slope = g - q2 / (d * d * d)
+        if slope == 0.0:
+            break
+        step = f / slope
+        d -= step
+        if abs(step) <= 1e-15 * d:
+            break
+    return d
 
-    Returns (changed, ql*, qr*, thrust_l, thrust_r). A lake at rest, wet or against a dry
-    bed above its surface, gives h*_l = h*_r (or both zero) and no fluctuation; the
-    clipping at zero is what keeps the depth non-negative at a shoreline, where
-    diffusing the free surface (as the plain path-conservative solvers do) moves water
-    onto the dry side of a step.
+
+@nb.njit(cache=True)
+def hydrostatic_states(ql, qr, p):
+    """Interface states on a common bed b* = max(b_l, b_r) for a bed step: the lower side's
+    state is moved up onto b*, the higher side's is kept. Returns (changed, ql*, qr*,
+    thrust_l, thrust_r); the Riemann solver then sees a flat bed and each side gets the
+    thrust of the step, T = M(q) - M(q*) in the momentum (M = hu^2/h + g h^2/2).
+
+    - Moving subcritical water climbs at constant discharge and energy (the stationary bed-step wave
+      of the exact Riemann solution: LeFloch and Thanh 2011, Alcrudo and Benkhaldoun 2001),
+      so a flow over a step converges to the exact step relations; then T = M(q) - M(q*)
+      and D-+ are the reconstructed states' own fluctuations.
+    - Still water, films, supercritical flows (which would thicken as they climb, and the
+      reconstruction must not deepen a cell's face for the update to stay positive) and
+      flows that cannot climb (energy below critical on b*) use the
+      hydrostatic reconstruction of Audusse, Bouchut, Bristeau, Klein and Perthame (2004):
+      free surface and velocity kept, h* = max(0, h + b - b*), T = g (h^2 - h*^2) / 2. A lake
+      at rest, wet or against a bed above its surface, then gives no fluctuation, and the
+      clipping at zero keeps the depth non-negative at a shoreline (diffusing the free
+      surface, as the plain path-conservative solvers do, moves water onto the dry side).
     """
     bl = ql[2]
     br = qr[2]
     if bl == br:
         return False, ql, qr, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    g = p[P_GRAVITY]
     h_dry = p[P_H_DRY]
-    half_g = 0.5 * p[P_GRAVITY]
-    hl = max(ql[0], 0.0)
-    hr = max(qr[0], 0.0)
-    if bl < br:
-        b_star = br
-        hl_star = max(0.0, (hl + bl) - br)
-        hr_star = hr
+    low_left = bl < br
+    lo = ql if low_left else qr
+    b_star = br if low_left else bl
+    h = max(lo[0], 0.0)
+    u = _velocity(h, lo[1], h_dry)
+    hu = h * u
+    d = -1.0
+    if h > h_dry and hu != 0.0:
+        d = _climbed_depth(h, hu, u, b_star - lo[2], g)
+    if 0.0 < d <= h:   # energy-conserving climb (subcritical: shallower), same discharge
+        lo_star = (d, hu, b_star)
+        thrust = (0.0, (hu * u + 0.5 * g * h * h) - (hu * hu / d + 0.5 * g * d * d), 0.0)
     else:
-        b_star = bl
-        hl_star = hl
-        hr_star = max(0.0, (hr + br) - bl)
-    ul = _velocity(hl, ql[1], h_dry)
-    ur = _velocity(hr, qr[1], h_dry)
-    qls = (hl_star, hl_star * ul, b_star)
-    qrs = (hr_star, hr_star * ur, b_star)
-    thrust_l = (0.0, half_g * (hl * hl - hl_star * hl_star), 0.0)
-    thrust_r = (0.0, half_g * (hr * hr - hr_star * hr_star), 0.0)
-    return True, qls, qrs, thrust_l, thrust_r
+        d = max(0.0, (h + lo[2]) - b_star)
+        lo_star = (d, d * u, b_star)
+        thrust = (0.0, 0.5 * g * (h * h - d * d), 0.0)
+    hi = qr if low_left else ql
+    hi_star = (max(hi[0], 0.0), hi[1], hi[2])
+    if low_left:
+        return True, lo_star, hi_star, thrust, (0.0, 0.0, 0.0)
+    return True, hi_star, lo_star, (0.0, 0.0, 0.0), thrust
 
 
 @nb.njit(cache=True)
