@@ -99,7 +99,10 @@ def write_report(results: VerificationResults, out_dir: str | Path) -> Path:
     write_csv(results.leveque, out / "leveque_errors.csv", index=False)
     write_csv(results.lake, out / "lake_at_rest.csv", index=False)
     write_csv(results.convergence, out / "convergence.csv", index=False)
-    write_csv(results.bed_step, out / "bed_step_agreement.csv", index=False)
+    write_csv(results.wet_dry_lakes, out / "wet_dry_lakes.csv", index=False)
+    write_csv(results.thacker, out / "thacker_errors.csv", index=False)
+    write_csv(results.dry_bed_step, out / "dry_bed_step_errors.csv", index=False)
+    write_csv(results.swashes, out / "swashes_errors.csv", index=False)
     cheap = cheapest_schemes(results.riemann)
     write_csv(cheap, out / "cheapest_scheme.csv", index=False)
     _plot_error_time(results.riemann, out / "error_vs_time.png")
@@ -117,7 +120,8 @@ def write_report(results: VerificationResults, out_dir: str | Path) -> Path:
     text = f"""# granflow: verification of the finite volume core (shallow water)
 
 All errors are L1 norms over the domain (units m^2 for h, m^3/s for hu) against
-exact solutions, except LeVeque's problem, which is compared with a
+exact solutions (some computed by SWASHES, Delestre et al. 2013, an independent
+program), except LeVeque's problem, which is compared with a
 fine-grid reference (second-order Osher on {int(results.leveque.reference_cells.max())} cells,
 averaged onto the coarse grid).
 
@@ -140,12 +144,31 @@ Plot: `convergence.png`.
 
 {md_table(results.leveque)}
 
-## Dam break over a bed step: the solvers against each other
+## Wet/dry fronts and bed steps
 
-No closed form is used here; every scheme is compared with second-order
-Osher on {int(results.bed_step.reference_cells.max())} cells (L1 distance of eta, m^2):
+Lakes at rest for {results.wet_dry_lakes.t_end_s.max():g} s: 0.3 m of water against a 0.5 m
+step (dry on top), and SWASHES's lake (eta = 0.1 m) around its emerged bump; largest |u|
+(m/s), largest change of h (m), and the distance of h from SWASHES's answer (m; SWASHES
+prints 7 digits):
 
-{md_table(results.bed_step)}
+{md_table(results.wet_dry_lakes[["lake", "precision", "solver", "order", "Linf_u", "Linf_dh",
+                                 "Linf_h_vs_swashes"]], "{:.3e}")}
+
+Thacker's oscillating lake in a parabolic bowl (moving shoreline) after five periods
+({results.thacker.t_s.max():.4f} s), against SWASHES; L1 errors in m^2 (h) and m^3/s (hu):
+
+{md_table(results.thacker[["solver", "order", "cells", "L1_h", "L1_hu", "observed_order", "mass_error"]])}
+
+Dam break from 1 m of still water onto a dry bed over a 0.2 m step, t = 0.5 s, against
+the exact solution (discharge and energy kept across the step, critical flow on top;
+`exact.DryBedStepRiemann`, written here because SWASHES has no dry-bed step):
+
+{md_table(results.dry_bed_step[["solver", "order", "cells", "L1_h", "L1_hu", "observed_order"]])}
+
+SWASHES dam breaks at SWASHES's times (Ritter: dry bed; Stoker: wet bed; over a 1 m
+bed step from 4 m onto 1 m):
+
+{md_table(results.swashes[["problem", "solver", "order", "cells", "L1_h", "L1_hu", "observed_order"]])}
 
 ## Lake at rest (epsilon = 0): the C-property
 

@@ -11,6 +11,7 @@ Parts:
   float64 (the C-property);
 - observed convergence order on a smooth simple wave (exact by characteristics);
 - error against run time for every scheme.
+Wet/dry fronts and bed steps (against SWASHES and exact solutions) are in ``wet_dry``.
 """
 from __future__ import annotations
 
@@ -190,31 +191,3 @@ def smooth_convergence(cells_list=(50, 100, 200, 400, 800), schemes=SCHEMES, lim
         obs = np.concatenate([[np.nan], np.log(e[:-1] / e[1:]) / np.log(n[1:] / n[:-1])])
         df.loc[grp.index, "observed_order"] = obs
     return df
-
-
-BED_STEP = {"left": {"h": 1.0, "u": 0.0, "b": 0.0}, "right": {"h": 0.3, "u": 0.0, "b": 0.2}}
-
-
-def bed_step_case(cells: int, solver: str, order: int) -> Case:
-    return Case.from_dict({
-        "model": "shallow_water", "name": "dam break over a bed step",
-        "grid": {"x_min": -5.0, "x_max": 5.0, "cells": cells},
-        "initial": {"kind": "riemann", "x0": 0.0, **BED_STEP},
-        "numerics": {"solver": solver, "order": order, "cfl": 0.9},
-        "run": {"t_end": 0.5, "snapshots": 1}, "parameters": {"g": G},
-    })
-
-
-def bed_step_agreement(cells_list=(400, 1600), reference_cells: int = 6400, schemes=SCHEMES) -> pd.DataFrame:
-    """A dam break over a bed step has no closed form here: the solvers are checked
-    against each other, as L1 distance of eta from a fine second-order Osher run."""
-    ref = solve(bed_step_case(reference_cells, "osher", 2))
-    rows = []
-    for cells in cells_list:
-        eta_ref = _coarsen(ref.final("eta"), reference_cells // cells)
-        for solver, order in schemes:
-            sol = solve(bed_step_case(cells, solver, order))
-            rows.append({"solver": solver, "order": order, "cells": cells, "reference_cells": reference_cells,
-                         "L1_eta": float(np.abs(sol.final("eta") - eta_ref).sum() * 10.0 / cells),
-                         "mass_error": sol.conservation_error["h"]})
-    return pd.DataFrame(rows)

@@ -1,4 +1,5 @@
-"""The whole verification run: the shallow-water suite against exact answers, then the
+"""The whole verification run: the shallow-water suite against exact answers (SWASHES's among
+them, wet/dry fronts included), then the
 granular model's stress matrix and self-convergence. ``granflow continuum verify``."""
 from __future__ import annotations
 
@@ -8,12 +9,12 @@ import pandas as pd
 
 from continuum.verification.granular import self_convergence, stress_matrix
 from continuum.verification.shallow_water import (
-    bed_step_agreement,
     lake_at_rest,
     leveque_errors,
     riemann_errors,
     smooth_convergence,
 )
+from continuum.verification.wet_dry import dry_bed_step_errors, lake_at_rest_wet_dry, swashes_errors, thacker_errors
 
 
 @dataclass(frozen=True)
@@ -22,7 +23,10 @@ class VerificationResults:
     leveque: pd.DataFrame
     lake: pd.DataFrame
     convergence: pd.DataFrame
-    bed_step: pd.DataFrame
+    wet_dry_lakes: pd.DataFrame
+    thacker: pd.DataFrame
+    dry_bed_step: pd.DataFrame
+    swashes: pd.DataFrame
     granular_stress: pd.DataFrame | None = None
     granular_convergence: pd.DataFrame | None = None
 
@@ -37,12 +41,19 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
     lake = lake_at_rest(cells=200 if quick else 400)
     progress("verify: convergence order on a smooth simple wave")
     conv = smooth_convergence((50, 100, 200, 400) if quick else (50, 100, 200, 400, 800, 1600))
-    progress("verify: solvers against each other on a dam break over a bed step")
-    bed = bed_step_agreement((200, 800) if quick else (400, 1600), reference_cells=3200 if quick else 6400)
+    wd_cells = (200, 400) if quick else (200, 400, 800)
+    progress("verify: lakes at rest against a dry step and around an emerged bump (SWASHES)")
+    lakes = lake_at_rest_wet_dry(cells=200, t_end=0.5 if quick else 2.0)
+    progress(f"verify: Thacker's oscillating lake against SWASHES at {wd_cells} cells")
+    thacker = thacker_errors(wd_cells)
+    progress(f"verify: dam break onto a dry bed over a step against the exact solution at {wd_cells} cells")
+    dry_step = dry_bed_step_errors(wd_cells)
+    progress(f"verify: SWASHES dam breaks (Ritter, Stoker, over a bed step) at {wd_cells} cells")
+    swashes = swashes_errors(wd_cells)
     progress("verify: granular model, stress matrix of extreme states")
     stress = (stress_matrix(d_over_h=(1e-4, 1e-2, 0.1), froude=(0.0, 10.0), slopes=(0.0, 45.0), phis=(10.0, 40.0),
                             orders=(1,)) if quick else stress_matrix())
     progress("verify: granular model, self-convergence of the dam break and the perturbed uniform flow")
     gconv = self_convergence(cells=(100, 200, 400) if quick else (100, 200, 400, 800, 1600),
                              reference_cells=1600 if quick else 3200)
-    return VerificationResults(riemann, leveque, lake, conv, bed, stress, gconv)
+    return VerificationResults(riemann, leveque, lake, conv, lakes, thacker, dry_step, swashes, stress, gconv)

@@ -38,24 +38,31 @@ def test_sanity_fluctuations_sum_to_the_path_jump_on_a_flat_bed(solver, ql, qr):
 @pytest.mark.parametrize("solver", SOLVERS)
 @settings(max_examples=60, deadline=None)
 @given(ql=wet, qr=wet)
-def test_bed_step_conserves_mass_and_the_momentum_jump_is_the_hydrostatic_thrust(solver, ql, qr):
-    """Across a bed step the mass fluctuations add up to the flux jump (one mass flux per face),
-    and the momentum ones to the flux jump plus the pressure the step takes,
-    g/2 (h^2 - h*^2) on each side, h* the depth on the higher bed (Audusse et al. 2004)."""
+def test_sanity_bed_step_keeps_one_mass_flux_per_face(solver, ql, qr):
+    """Cheap sanity check: across a bed step the mass fluctuations add up to the discharge
+    jump and the bed is never changed."""
     ql = (ql[0], ql[0] * ql[1], ql[2])
     qr = (qr[0], qr[0] * qr[1], qr[2])
     dm, dp, _ = _fl(solver, ql, qr)
-    b_star = max(ql[2], qr[2])
-    hl_star = max(0.0, ql[0] + ql[2] - b_star)
-    hr_star = max(0.0, qr[0] + qr[2] - b_star)
-    g = P[0]
-    flux_jump_mass = qr[1] - ql[1]
-    flux_jump_momentum = (qr[1] ** 2 / qr[0] + 0.5 * g * qr[0] ** 2) - (ql[1] ** 2 / ql[0] + 0.5 * g * ql[0] ** 2)
-    thrust = 0.5 * g * (ql[0] ** 2 - hl_star ** 2) - 0.5 * g * (qr[0] ** 2 - hr_star ** 2)
-    scale = 1.0 + abs(flux_jump_momentum) + abs(thrust)
-    assert dm[0] + dp[0] == pytest.approx(flux_jump_mass, rel=1e-10, abs=1e-10)
-    assert dm[1] + dp[1] == pytest.approx(flux_jump_momentum + thrust, rel=1e-10, abs=1e-10 * scale)
+    assert dm[0] + dp[0] == pytest.approx(qr[1] - ql[1], rel=1e-10, abs=1e-10)
     assert dm[2] == 0.0 and dp[2] == 0.0
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
+@pytest.mark.parametrize("h_l,u_l,step", [(1.0, 0.5, 0.2), (2.0, 1.0, 0.5), (1.0, -0.8, 0.1), (0.7, 0.3, -0.2)])
+def test_steady_subcritical_flow_over_a_step_gives_no_fluctuation(solver, h_l, u_l, step):
+    """The exact stationary wave of a bed step (same discharge and energy on both sides,
+    the subcritical root found here by scipy) is a steady state of every solver."""
+    from scipy.optimize import brentq
+
+    g = P[0]
+    q = h_l * u_l
+    energy = 0.5 * u_l ** 2 + g * h_l - g * step
+    h_crit = (q * q / g) ** (1.0 / 3.0)
+    h_r = brentq(lambda h: 0.5 * q * q / (h * h) + g * h - energy, h_crit, energy / g, xtol=1e-15, rtol=1e-15)
+    dm, dp, _ = _fl(solver, (h_l, q, 0.0), (h_r, q, step))
+    np.testing.assert_allclose(dm, 0.0, atol=1e-12)
+    np.testing.assert_allclose(dp, 0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -87,14 +94,31 @@ def test_supersonic_flow_is_upwinded(solver):
         np.testing.assert_allclose(dm, 0.0, atol=1e-3 * np.abs(dp).max())
 
 
-def test_solvers_agree_on_a_weak_jump():
-    """For a weak jump the HLLEM and Osher fluctuations agree to first order in the jump."""
-    ql, qr = (1.0, 0.2, 0.0), (1.001, 0.2005, 0.0)
-    dm_o, dp_o, _ = _fl("osher", ql, qr)
-    dm_h, dp_h, _ = _fl("hllem", ql, qr)
-    scale = np.abs(_adq(ql, qr)).max()
-    assert np.abs(dm_o - dm_h).max() < 0.5 * scale
-    assert np.abs(dp_o - dp_h).max() < 0.5 * scale
+def _godunov_flux(ql, qr):
+    """The exact Riemann solution's flux at x/t = 0 (flat bed)."""
+    from continuum.verification.exact import ExactRiemann
+
+    g = P[0]
+    h, u = ExactRiemann(ql[0], ql[1] / ql[0], qr[0], qr[1] / qr[0], g=g).sample(np.array([0.0]), 1.0)
+    return np.array([h[0] * u[0], h[0] * u[0] ** 2 + 0.5 * g * h[0] ** 2])
+
+
+@pytest.mark.parametrize("solver,expected_order", [("rusanov", 0.9), ("osher", 1.8), ("hllem", 1.8)])
+@pytest.mark.parametrize("left,right", [((1.0, 0.5), (0.8, 0.9)), ((1.0, 0.0), (0.5, 0.0)),
+                                        ((1.0, 2.0), (1.0, -2.0))], ids=["mixed", "dam", "two shocks"])
+def test_numerical_flux_approaches_the_godunov_flux(solver, expected_order, left, right):
+    """F(ql) + D- against the exact Riemann solution's flux as the jump shrinks: the upwind
+    solvers (Osher, HLLEM) at second order in the jump, Rusanov at first."""
+    errors = []
+    for eps in (0.2, 0.1, 0.05):
+        h_r = left[0] + eps * (right[0] - left[0])
+        u_r = left[1] + eps * (right[1] - left[1])
+        ql, qr = (left[0], left[0] * left[1], 0.0), (h_r, h_r * u_r, 0.0)
+        dm, _, _ = _fl(solver, ql, qr)
+        f_num = np.array(mt.flux(SW, ql, P))[:2] + dm[:2]
+        errors.append(np.abs(f_num - _godunov_flux(ql, qr)).max())
+    observed = np.log2(errors[1] / errors[2])
+    assert observed >= expected_order, f"errors {errors}, observed order {observed:.2f}"
 
 
 @pytest.mark.parametrize("solver", SOLVERS)

@@ -35,7 +35,10 @@ def test_convergence_order_on_a_smooth_simple_wave(solver, order):
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
-def test_leveque_perturbation_matches_the_reference(solver):
+def test_sanity_leveque_perturbation_matches_a_fine_run(solver):
+    """Sanity check only (the code against its own fine run; no exact answer exists for the
+    moving perturbation). The bump's exact answers are the lakes at rest (above and
+    tests/continuum/verification/test_wet_dry.py)."""
     df = verify.leveque_errors(cells=200, reference_cells=1600, schemes=[(solver, 2)])
     # L1 error of eta, relative to the perturbation's own size (eps times its width 0.1)
     assert (df.L1_eta_relative_to_eps < 0.3).all(), df.to_string()
@@ -45,12 +48,3 @@ def test_second_order_beats_first_order_on_every_riemann_problem():
     errors = verify.riemann_errors((400,), schemes=[("hllem", 1), ("hllem", 2)])
     piv = errors.pivot_table(index="problem", columns="order", values="L1_h")
     assert (piv[2] < piv[1]).all()
-
-
-def test_solvers_agree_over_a_bed_step():
-    """The non-conservative product: all schemes approach the same solution over a step."""
-    df = verify.bed_step_agreement((200, 800), reference_cells=3200)
-    piv = df.pivot_table(index=["solver", "order"], columns="cells", values="L1_eta")
-    assert (piv[800] < 0.6 * piv[200]).all(), piv.to_string()
-    assert (piv[800] < 0.02).all(), piv.to_string()
-    assert df.mass_error.max() < 1e-12
