@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dem.analysis import kernels  # noqa: E402
+from versions import library_versions  # noqa: E402  (benchmarks/versions.py, beside this script)
 from dem.analysis.fields import BinSpec, coarse_grain  # noqa: E402
 from dem.particles.frames import ParticleFrames  # noqa: E402
 from dem.particles.writer import ParticleWriter
@@ -169,6 +170,7 @@ def main(argv=None):
             "peak_memory_vs_frames": bench_memory(tmp, (10, 40) if quick else (10, 40, 160)),
         }
     result["load_average_1min"] = os.getloadavg()[0]
+    result["versions"] = library_versions()
     k = result["binning_particle_frames_per_s_one_core"]["c_velocity_per_cpu_s"]
     result["binning_meets_target"] = bool(k >= 5e6)
     print(json.dumps(result, indent=1))

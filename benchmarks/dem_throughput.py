@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from dem.simulation.inputs import render  # noqa: E402
 from dem.simulation.run import run_scene  # noqa: E402
 from dem.simulation.scene import Scene  # noqa: E402
+from versions import library_versions  # noqa: E402  (benchmarks/versions.py, beside this script)
 
 SCENE = {
     "name": "bench-chute",
@@ -103,6 +104,7 @@ def main() -> None:
                    "lmp_np2": round(wall_lmp_np2, 2)},
         "cpu_count": os.cpu_count(),
         "load_average_1min": round(os.getloadavg()[0], 2),
+        "versions": library_versions(),
     }
     print(json.dumps(out, indent=2))
 

@@ -29,6 +29,7 @@ import numpy as np  # noqa: E402
 from continuum.cases.case import Case  # noqa: E402
 from continuum.core.riemann import SOLVERS  # noqa: E402
 from continuum.core.solver import solve  # noqa: E402
+from versions import library_versions  # noqa: E402  (benchmarks/versions.py, beside this script)
 
 G = 9.81
 
@@ -173,6 +174,7 @@ def main() -> None:
     repeats = 3 if not args.quick else 1
     results = {"unit": "million cell-updates per second, single thread, best of repeats (wall clock)",
                "problem": "shallow-water dam break h = 1 | 0.5", "load_average_1min": os.getloadavg()[0],
+               "versions": library_versions(),
                "shallow_water": {}, "shallow_water_cpu_time": {}}
     sw_loop = {}   # time-loop CPU Mcups, the shallow-water side of the granular comparison
     for solver in SOLVERS:

@@ -27,6 +27,7 @@ if TYPE_CHECKING:  # the core takes a Case and returns a Solution, but needs nei
     from continuum.cases.solution import Solution
 
 MAX_RETRIES = 8
+KERNEL_PARAMS = 16   # length of the parameter tuple the kernels receive
 
 
 @dataclass
@@ -59,6 +60,15 @@ class State:
         self.spec = spec
         self.case = case
         self.p = spec.param_vector(case.parameter_values)
+        # The kernels get the parameters as a tuple of floats, not an array: numba >= 0.63
+        # keeps an atomic reference count on every array passed to a kernel that is not
+        # inlined (52 NRT_incref/decref calls in the shallow-water step with 0.68.1, none with
+        # 0.62.1), which made the Rusanov step 3 to 5 times slower (docs/continuum-core.md).
+        # One length for every model (padded), so that the dispatch's branches of all models
+        # type-check against the same tuple type.
+        if self.p.size > KERNEL_PARAMS:
+            raise ValueError(f"model {spec.name}: {self.p.size} parameters, the kernels take at most {KERNEL_PARAMS}")
+        self.kernel_p = tuple(float(v) for v in self.p) + (0.0,) * (KERNEL_PARAMS - self.p.size)
         dtype = PRECISIONS[case.numerics.precision]
         n, nv, ng = case.grid.cells, spec.n_vars, N_GHOST
         self.q = np.zeros((n + 2 * ng, nv), dtype=dtype)
@@ -116,7 +126,7 @@ def solve(case: Case, progress: Callable | None = None) -> Solution:
             raise NumericalFailure(f"run.max_steps = {case.max_steps} reached at t = {t:.6g} s before t_end")
         state.fill(t)
         if s is None:
-            s = max_speed(model_id, state.q, state.p, ng)
+            s = max_speed(model_id, state.q, state.kernel_p, ng)
         target = out_times[next_out]
         dt = num.cfl * dx / s if s > 0 else target - t
         if dt_prev is not None:
@@ -124,7 +134,7 @@ def solve(case: Case, progress: Callable | None = None) -> Solution:
         dt = min(dt, target - t)
         for attempt in range(MAX_RETRIES + 1):
             used, s_new, bad, removed = advance(model_id, solver_id, num.order, limiter_id, state.q,
-                                                state.q_new, state.p, dt, dx, ng, state.boundary_flux)
+                                                state.q_new, state.kernel_p, dt, dx, ng, state.boundary_flux)
             # A posteriori CFL: the speeds of the new state count too, so a step that
             # created fast waves (near-vacuum, strong rarefactions) is not accepted.
             courant = dt * max(used, s_new) / dx if bad < 0 else np.inf
