@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from dem.simulation.inputs import render  # noqa: E402
 from dem.simulation.run import run_scene  # noqa: E402
 from dem.simulation.scene import Scene  # noqa: E402
+from versions import library_versions  # noqa: E402  (benchmarks/versions.py, beside this script)
 
 SCENE = {
     "name": "bench-chute",
@@ -122,6 +123,7 @@ def measure(scene_dict: dict) -> dict:
                    "inprocess_np2": round(wall_np2, 2),
                    "lmp_np2": round(wall_lmp_np2, 2)},
         "load_average_1min": round(os.getloadavg()[0], 2),
+        "versions": library_versions(),
     }
 
 

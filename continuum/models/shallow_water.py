@@ -74,7 +74,8 @@ def max_abs_speed(q, p):
 def signal_speeds(ql, qr, p):
     """Bounds (s_left, s_right) of the wave speeds of the Riemann problem (ql, qr).
 
-    Einfeldt-type bounds, with the dry-front speeds u -/+ 2c when one side is dry.
+    Einfeldt-type bounds, with the dry-front speeds u -/+ 2c when one side is dry, and the
+    states' own speeds when both sides are films thinner than h_dry.
     """
     g = p[P_GRAVITY]
     h_dry = p[P_H_DRY]
@@ -85,7 +86,9 @@ def signal_speeds(ql, qr, p):
     cl = math.sqrt(g * hl)
     cr = math.sqrt(g * hr)
     if hl <= h_dry and hr <= h_dry:
-        return 0.0, 0.0
+        # a film on both sides: the bounds must still cover its velocities, or Rusanov's
+        # dissipation vanishes and the central flux drains a film below zero
+        return min(ul - cl, ur - cr), max(ul + cl, ur + cr)
     if hl <= h_dry:
         return ur - 2.0 * cr, ur + cr
     if hr <= h_dry:
@@ -144,6 +147,85 @@ def intermediate_field(ql, qr, p):
 
 
 @nb.njit(cache=True)
+def _climbed_depth(h, hu, u, db, g):
+    """Depth of the flow (h, hu) after climbing db >= 0 at constant discharge and energy
+    u^2/2 + g (h + b), on the flow's own branch (sub- or supercritical); -1 if it cannot
+    climb (its energy is below the critical energy on the higher bed). Newton's method on
+    the convex f(d) = g d + hu^2 / (2 d^2) - E, started on the side where it converges
+    monotonically (above the root for subcritical, below it for supercritical flow)."""
+    q2 = hu * hu
+    energy = 0.5 * u * u + g * (h - db)
+    if energy <= 0.0:
+        return -1.0
+    d_crit = (q2 / g) ** (1.0 / 3.0)
+    if 1.5 * g * d_crit > energy:
+        return -1.0
+    if u * u < g * h:
+        d = energy / g
+    else:
+        d = abs(hu) / math.sqrt(2.0 * energy)
+    for _ in range(60):
+        f = g * d + 0.5 * q2 / (d * d) - energy
+        slope = g - q2 / (d * d * d)
+        if slope == 0.0:
+            break
+        step = f / slope
+        d -= step
+        if abs(step) <= 1e-15 * d:
+            break
+    return d
+
+
+@nb.njit(cache=True)
+def hydrostatic_states(ql, qr, p):
+    """Interface states on a common bed b* = max(b_l, b_r) for a bed step: the lower side's
+    state is moved up onto b*, the higher side's is kept. Returns (changed, ql*, qr*,
+    thrust_l, thrust_r); the Riemann solver then sees a flat bed and each side gets the
+    thrust of the step, T = M(q) - M(q*) in the momentum (M = hu^2/h + g h^2/2).
+
+    - Moving subcritical water climbs at constant discharge and energy (the stationary bed-step wave
+      of the exact Riemann solution: LeFloch and Thanh 2011, Alcrudo and Benkhaldoun 2001),
+      so a flow over a step converges to the exact step relations; then T = M(q) - M(q*)
+      and D-+ are the reconstructed states' own fluctuations.
+    - Still water, films, supercritical flows (which would thicken as they climb, and the
+      reconstruction must not deepen a cell's face for the update to stay positive) and
+      flows that cannot climb (energy below critical on b*) use the
+      hydrostatic reconstruction of Audusse, Bouchut, Bristeau, Klein and Perthame (2004):
+      free surface and velocity kept, h* = max(0, h + b - b*), T = g (h^2 - h*^2) / 2. A lake
+      at rest, wet or against a bed above its surface, then gives no fluctuation, and the
+      clipping at zero keeps the depth non-negative at a shoreline (diffusing the free
+      surface, as the plain path-conservative solvers do, moves water onto the dry side).
+    """
+    bl = ql[2]
+    br = qr[2]
+    if bl == br:
+        return False, ql, qr, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    g = p[P_GRAVITY]
+    h_dry = p[P_H_DRY]
+    low_left = bl < br
+    lo = ql if low_left else qr
+    b_star = br if low_left else bl
+    h = max(lo[0], 0.0)
+    u = _velocity(h, lo[1], h_dry)
+    hu = h * u
+    d = -1.0
+    if h > h_dry and hu != 0.0:
+        d = _climbed_depth(h, hu, u, b_star - lo[2], g)
+    if 0.0 < d <= h:   # energy-conserving climb (subcritical: shallower), same discharge
+        lo_star = (d, hu, b_star)
+        thrust = (0.0, (hu * u + 0.5 * g * h * h) - (hu * hu / d + 0.5 * g * d * d), 0.0)
+    else:
+        d = max(0.0, (h + lo[2]) - b_star)
+        lo_star = (d, d * u, b_star)
+        thrust = (0.0, 0.5 * g * (h * h - d * d), 0.0)
+    hi = qr if low_left else ql
+    hi_star = (max(hi[0], 0.0), hi[1], hi[2])
+    if low_left:
+        return True, lo_star, hi_star, thrust, (0.0, 0.0, 0.0)
+    return True, hi_star, lo_star, (0.0, 0.0, 0.0), thrust
+
+
+@nb.njit(cache=True)
 def dissipation_jump(ql, qr, p):
     """The jump Rusanov's viscosity acts on: free surface, discharge, no bed.
 
@@ -154,13 +236,17 @@ def dissipation_jump(ql, qr, p):
 
 @nb.njit(cache=True)
 def to_reconstruction(q, p):
-    """Reconstruct (eta, hu, b): eta is flat at rest, which keeps well-balancing."""
-    return (q[0] + q[2], q[1], q[2])
+    """Reconstruct (eta, u, b): eta is flat at rest, which keeps well-balancing; the velocity
+    rather than the discharge, because near a shoreline a face depth can be far below the
+    cell's, and a discharge reconstructed on its own then gives the face a velocity many
+    times any in the flow (thin jets running up a dry slope, and a collapsing time step)."""
+    return (q[0] + q[2], _velocity(q[0], q[1], p[P_H_DRY]), q[2])
 
 
 @nb.njit(cache=True)
 def from_reconstruction(w, p):
-    return (w[0] - w[2], w[1], w[2])
+    h = w[0] - w[2]
+    return (h, h * w[1], w[2])
 
 
 @nb.njit(cache=True)
