@@ -94,6 +94,11 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
     fig_dir.mkdir(parents=True, exist_ok=True)
     png = _plot(df, f, fig_dir / "reference_ratios.png")
     md += [f"![reference ratios]({_rel(png, out)})", ""]
+    prof = _plot_profiles(Path(data_dir), width_series(df), fig_dir / "reference_profiles.png")
+    if prof is not None:
+        md += ["Cross-width profiles of the depth-averaged velocity and concentration at each width, divided "
+               "by the fitted bulk value, with the fitted wall layer (dashed):", "",
+               f"![reference profiles]({_rel(prof, out)})", ""]
     return md
 
 
@@ -128,6 +133,45 @@ def _plot(df, f: dict, path: Path) -> Path:
         ax.plot([TARGET_WIDTH_OVER_D], [THESIS[r]], "*", color="C3", ms=10, label="thesis, 10 cm")
         ax.set_xscale("log")
         ax.set(xlabel="width / d", ylabel=r)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save_and_close(fig, path)
+
+
+def _plot_profiles(data_dir: Path, ws, path: Path) -> Path | None:
+    """U(x)/U_b and C(x)/C_b per width from each shipped job's coefficients.json (profiles and
+    wall-layer fits), against the distance from the nearer wall in diameters."""
+    import json
+
+    from dem.analysis.wall_layer import layer_model
+
+    jobs = [(row, data_dir / "jobs" / row["job"] / "coefficients.json") for _, row in ws.iterrows()]
+    jobs = [(row, p) for row, p in jobs if p.exists()]
+    if not jobs:
+        return None
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for k, (row, coef_path) in enumerate(jobs):
+        data = json.loads(coef_path.read_text())
+        d, width = row["scene.particles.diameter"], row["scene.channel.width"] * row["scene.particles.diameter"]
+        x = np.asarray(data["profiles"]["x"], float)
+        x = x - (x[0] - 0.5 * (x[1] - x[0]))                 # from the wall at x = 0
+        edges = np.concatenate([[0.0], 0.5 * (x[1:] + x[:-1]), [width]])
+        for ax, (short, key) in zip(axes, (("v", "U_column"), ("c", "C_column"))):
+            fit = data.get("wall_layer", {}).get(short, {})
+            f_b = fit.get("f_bulk")
+            y = np.asarray(data["profiles"][key], float)
+            if not f_b:
+                continue
+            near = np.minimum(x, width - x) / d
+            half = x <= 0.5 * width
+            ax.plot(near[half], y[half] / f_b, "o", ms=2.5, color=f"C{k}",
+                    label=f"W = {row['scene.channel.width']:.0f} d")
+            model = layer_model(edges, f_b, fit["a"], fit["l"], width) / f_b
+            ax.plot(near[half], model[half], "--", color=f"C{k}", lw=0.8)
+    for ax, name in zip(axes, ("U / U_bulk", "C / C_bulk")):
+        ax.set_xscale("symlog", linthresh=1.0)
+        ax.set(xlabel="distance from the wall / d", ylabel=name)
         ax.legend(fontsize=7)
     fig.tight_layout()
     return save_and_close(fig, path)

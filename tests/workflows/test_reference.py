@@ -45,3 +45,25 @@ def test_section_reports_the_law_at_133_d_beside_the_thesis(tmp_path):
 def test_section_says_when_nothing_is_shipped(tmp_path):
     md = reference.section(tmp_path / "fig", tmp_path, data_dir=tmp_path / "none")
     assert any("No job of the reference campaign" in line for line in md)
+
+
+def test_profiles_figure_from_shipped_coefficients(tmp_path):
+    # one shipped job whose profile is exactly the wall-layer form: the figure is drawn from it
+    import json
+
+    from dem.analysis.wall_layer import layer_model
+
+    law = {"r_h": (1.3, 1.0), "r_U": (1.5, 2.0), "r_C": (1.1, 0.5)}
+    (tmp_path / "data").mkdir()
+    data = _shipped(tmp_path / "data", law)
+    d, w = 7.5e-4, 40 * 7.5e-4
+    edges = np.linspace(0.0, w, 41)
+    prof = {"x": list(0.5 * (edges[1:] + edges[:-1])),
+            "U_column": list(layer_model(edges, 0.5, 0.3, 5 * d, w)), "C_column": list(layer_model(edges, 0.6, 0.1, 2 * d, w))}
+    fits = {"v": {"f_bulk": 0.5, "a": 0.3, "l": 5 * d}, "c": {"f_bulk": 0.6, "a": 0.1, "l": 2 * d}}
+    job = data / "jobs" / "j2"
+    job.mkdir(parents=True)
+    (job / "coefficients.json").write_text(json.dumps({"profiles": prof, "wall_layer": fits}))
+    md = "\n".join(reference.section(tmp_path / "fig", tmp_path, data_dir=data))
+    assert "reference_profiles.png" in md
+    assert (tmp_path / "fig" / "reference_profiles.png").stat().st_size > 1000
