@@ -70,7 +70,7 @@ def granular_uniform(cells: int, solver: str, order: int, t_end: float) -> Case:
 
     def ghost(x):
         zb = -s * x
-        return {"kind": "inflow", "Q1": conc * h + c.c_star * zb, "Q2": h + zb, "Q3": c.alpha_cu * conc * h * u}
+        return {"kind": "inflow", "Q1": conc * h + c.c_star * zb, "Q2": h + zb, "Q3": float(c.alpha(conc)) * conc * h * u}
 
     return make({"left": ghost(-0.5 * dx), "right": ghost(length + 0.5 * dx)}, 10_000_000)
 

@@ -247,9 +247,16 @@ class Case:
             if not table:
                 return base
             pinned = Closure.from_mapping(table)           # validates the pinned keys and values
-            values = {k: getattr(pinned, k) for k in table if k != "relation"}
-            note = ", ".join(f"{k} = {v:g} (file: {getattr(base, k):g})" for k, v in values.items())
-            return dataclasses.replace(base, **values, source=f"{base.source}, with the case's {note}")
+            values = {k: getattr(pinned, k) for k in table if k not in ("relation", "alpha_law")}
+            note = [f"{k} = {v:g} (file: {getattr(base, k):g})" for k, v in values.items()]
+            if "alpha_law" in table or "alpha_cu" in table:
+                # a pinned alpha_cu without a law pins the constant; a pinned law replaces the file's
+                values["alpha_law"] = pinned.alpha_law
+                if "alpha_law" in table:
+                    note.append(f"alpha_law {_law_text(pinned.alpha_law)} (file: {_law_text(base.alpha_law)})")
+                elif base.alpha_law is not None:
+                    note.append(f"constant alpha (file: alpha_law {_law_text(base.alpha_law)})")
+            return dataclasses.replace(base, **values, source=f"{base.source}, with the case's {', '.join(note)}")
         return Closure.from_mapping(table, source="inline [closure] table" if table else
                                     "defaults (thesis values, see continuum/models/closures.py)")
 
@@ -264,7 +271,7 @@ class Case:
         values = dict(self.spec.defaults)
         values.update(self.parameters)
         if self.spec.uses_closure:
-            values.update(self.closure.values())
+            values.update(self.closure.model_values())
         return values
 
     def initial_primitive(self) -> dict:
@@ -414,3 +421,9 @@ def _boundary(value: Any, side: str) -> Boundary:
             raise CaseError(f"{path}: an inflow must prescribe at least one conserved variable")
         return Boundary(kind="inflow", prescribed=prescribed, ghosts=ghosts)
     raise CaseError(f"{path} = {value!r} must be a boundary name or an inflow table")
+
+
+def _law_text(law) -> str:
+    if law is None:
+        return "none (constant alpha_cu)"
+    return f"alpha_flow = {law.alpha_flow:g}, dilation_scale = {law.dilation_scale:g}"

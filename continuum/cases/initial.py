@@ -82,7 +82,7 @@ INITIAL_KINDS: dict[str, dict[str, Callable]] = {
 # --- granular mobile bed ------------------------------------------------------
 # Primitive states (h, U, z_b, optional C). A state with U = 0 is at rest and is
 # stored as the resting layer under the same free surface (models._gr_to_conserved).
-# Without C the closure gives it: C = C* E1 / (E1 + alpha_cu Fr d / h).
+# Without C the closure gives it: C = C* E1 / (E1 + alpha(C) Fr d / h).
 
 _GR_NAMES = ("h", "U", "z_b", "C")
 
@@ -103,7 +103,7 @@ def _gr_state(table: Mapping, side: str) -> dict:
 def _gr_closure_c(h, u, params) -> np.ndarray:
     from continuum.models.closures import Closure
 
-    cl = Closure(**{k: params[k] for k in ("c_star", "e1", "alpha_cu", "beta_cu", "phi", "d", "rho_s", "g")})
+    cl = Closure.from_model_values(params)
     return cl.concentration(np.maximum(h, 1e-300), u)
 
 

@@ -7,7 +7,12 @@ Values (SI; angles in degrees on disk):
 
 - ``c_star``   C*, concentration of the bed (the loosest packing that is at rest), in (0, 0.74]
 - ``e1``       E1 of the concentration closure, > 0
-- ``alpha_cu`` shape factor of the solids discharge, alpha C h U, in (0, 1.5]
+- ``alpha_cu`` shape factor of the solids discharge, alpha C h U, in (0, 1.5]: the constant the
+  model uses when the closure has no ``alpha_law`` (a campaign's mean otherwise, for reports)
+- ``alpha_law`` (optional, closure.json's "alpha_law" table) the shape factor as a law of C,
+  ``continuum.models.shape_factor.AlphaLaw``: alpha(C*) = 1, alpha_flow in dilute flow. Absent
+  from a closure.json: alpha is the constant alpha_cu (what older files mean). The defaults and
+  an inline [closure] table without alpha_cu carry the thesis-shaped law (alpha_flow = 0.663)
 - ``beta_cu``  shape factor of the momentum flux, beta C h U^2, in (0, 2]
 - ``phi``      bed friction angle [deg] in tau0 = rho_s C g h sin(phi), in (0, 60)
 - ``d``        grain diameter [m], > 0
@@ -39,6 +44,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from continuum.errors import CaseError
+from continuum.models.shape_factor import AlphaLaw, dilatancy_concentration
 from granflow_io import write_text
 
 FORMAT = "granflow.closure/1"
@@ -77,12 +83,8 @@ class DilatancyRelation(ConcentrationRelation):
     formula = DILATANCY_FORMULA
 
     def concentration(self, h, u, closure):
-        h = np.asarray(h, dtype=np.float64)
-        u = np.asarray(u, dtype=np.float64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = closure.alpha_cu * np.abs(u) * closure.d / (math.sqrt(closure.g) * h ** 1.5)
-            c = closure.c_star * closure.e1 / (closure.e1 + x)
-        return np.where(np.abs(u) > 0, c, closure.c_star)
+        return dilatancy_concentration(h, u, closure.c_star, closure.e1, closure.d, closure.g,
+                                       closure.alpha_law, closure.alpha_cu)
 
 
 RELATIONS: dict[str, ConcentrationRelation] = {"dilatancy": DilatancyRelation()}
@@ -112,6 +114,7 @@ class Closure:
     rho_s: float = DEFAULTS["rho_s"]        # kg/m^3
     g: float = DEFAULTS["g"]                # m/s^2
     relation: str = "dilatancy"
+    alpha_law: AlphaLaw | None = field(default_factory=AlphaLaw)    # None: alpha = alpha_cu
     source: str = "defaults (thesis values, see continuum/models/closures.py)"
     runs: tuple = field(default_factory=tuple, compare=False)
 
@@ -135,6 +138,8 @@ class Closure:
                 raise CaseError(f"closure.{key} = {getattr(self, key)!r} is outside the allowed range "
                                 f"{RANGES[key]}")
         object.__setattr__(self, "relation", _relation_name(self.relation))
+        if self.alpha_law is not None and not isinstance(self.alpha_law, AlphaLaw):
+            object.__setattr__(self, "alpha_law", AlphaLaw.from_mapping(self.alpha_law))
 
     # -- derived ---------------------------------------------------------------
     @property
@@ -151,10 +156,33 @@ class Closure:
     def values(self) -> dict:
         return {k: float(getattr(self, k)) for k in UNITS}
 
+    def alpha(self, c) -> np.ndarray:
+        """The shape factor the model uses at concentration C: the law, or the constant alpha_cu."""
+        if self.alpha_law is None:
+            return np.full(np.shape(c), float(self.alpha_cu))
+        return self.alpha_law.alpha(c, self.c_star)
+
+    def model_values(self) -> dict:
+        """values() plus the shape factor as the model's parameter vector takes it: alpha_flow and
+        alpha_dilation_scale (0: the constant alpha_flow = alpha_cu)."""
+        law = self.alpha_law
+        return {**self.values(), "alpha_flow": float(law.alpha_flow if law else self.alpha_cu),
+                "alpha_dilation_scale": float(law.dilation_scale if law else 0.0)}
+
+    @classmethod
+    def from_model_values(cls, values: Mapping[str, float]) -> "Closure":
+        """The inverse of model_values() (for code that receives a case's parameter values)."""
+        scale = float(values.get("alpha_dilation_scale", 0.0))
+        law = AlphaLaw(float(values["alpha_flow"]), scale) if scale > 0.0 else None
+        return cls(**{k: float(values[k]) for k in UNITS}, alpha_law=law)
+
     def to_json_dict(self) -> dict:
-        return {"format": FORMAT, "relation": self.concentration_relation.formula,
-                "values": self.values(), "units": dict(UNITS), "source": self.source,
-                "runs": list(self.runs)}
+        out = {"format": FORMAT, "relation": self.concentration_relation.formula,
+               "values": self.values(), "units": dict(UNITS), "source": self.source,
+               "runs": list(self.runs)}
+        if self.alpha_law is not None:
+            out["alpha_law"] = self.alpha_law.to_json_dict()
+        return out
 
     # -- construction ------------------------------------------------------------
     @classmethod
@@ -185,10 +213,18 @@ class Closure:
             relation = data.get("relation", "dilatancy")
             runs = tuple(str(r) for r in data.get("runs", ()))
             flat = dict(values)
+            # absent from a file: the constant alpha_cu (what a closure.json meant before the law)
+            law = AlphaLaw.from_mapping(data["alpha_law"]) if data.get("alpha_law") is not None else None
         else:
             flat = dict(data)
             relation = flat.pop("relation", "dilatancy")
             runs = ()
+            # inline: a table that gives alpha_cu means that constant; otherwise the default law
+            law_table = flat.pop("alpha_law", None)
+            if law_table is not None:
+                law = AlphaLaw.from_mapping(law_table)
+            else:
+                law = None if "alpha_cu" in flat else AlphaLaw()
             for k in flat:
                 if k not in UNITS:
                     import difflib
@@ -202,7 +238,8 @@ class Closure:
         for k, v in flat.items():
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise CaseError(f"closure.{k} = {v!r} must be a finite number; allowed: {RANGES[k]}")
-        return cls(**{k: float(flat[k]) for k in UNITS}, relation=relation, source=source, runs=runs)
+        return cls(**{k: float(flat[k]) for k in UNITS}, relation=relation, alpha_law=law, source=source,
+                   runs=runs)
 
     @classmethod
     def from_json(cls, path: str | Path) -> "Closure":
@@ -224,4 +261,5 @@ class Closure:
 def closure_dict(closure: Closure) -> dict:
     d = asdict(closure)
     d["runs"] = list(closure.runs)
+    d["alpha_law"] = closure.alpha_law.to_json_dict() if closure.alpha_law is not None else None
     return d

@@ -36,7 +36,7 @@ D_OVER_H = tuple(sorted(set(np.round(np.logspace(-4, -1, 31), 12)) | set(THESIS_
 def _params(closure: Closure) -> np.ndarray:
     from continuum.models.registry import _gr_params
 
-    values = closure.values()
+    values = closure.model_values()
     values.update({"rest_layer": 1e-9, "rest_dilation": 1e-12, "max_flow_depth": 1e9, "rigid_base": -1e30})
     return _gr_params(values)
 
@@ -47,7 +47,7 @@ def state(closure: Closure, froude: float, d_over_h: float) -> tuple[float, floa
     fr = max(froude, 1e-9)
     u = fr * math.sqrt(closure.g * h)
     c = float(closure.concentration(np.array([h]), np.array([u]))[0])
-    return (c * h, h, closure.alpha_cu * c * h * u)
+    return (c * h, h, float(closure.alpha(c)) * c * h * u)
 
 
 def eigenvalues_at(closure: Closure, froude: float, d_over_h: float, p=None) -> np.ndarray:
@@ -156,7 +156,7 @@ def write_eigen_report(table: pd.DataFrame, out_dir: str | Path, closure: Closur
     text = f"""# Eigenvalues of the granular mobile-bed model
 
 Closure: {closure.concentration_relation.formula}, C* = {closure.c_star}, E1 = {closure.e1},
-alpha_cu = {closure.alpha_cu}, beta_cu = {closure.beta_cu}, d = {closure.d} m, g = {closure.g} m/s^2
+{_alpha_text(closure)}, beta_cu = {closure.beta_cu}, d = {closure.d} m, g = {closure.g} m/s^2
 (source: {closure.source}).
 
 Matrix: the solver's own Jacobian A = dF/dQ + B(Q) (continuum.granular.jacobian); eigenvalues by
@@ -169,3 +169,10 @@ Files: `eigen.csv` (every state), `eigenvalues_vs_froude.png` (d/h = 0.0025 and 
 thesis's figures 4.6 and 4.7), `hyperbolicity_map.png` (smallest gap between eigenvalues over the map).
 """
     return write_text(out / "eigen.md", text)
+
+
+def _alpha_text(closure: Closure) -> str:
+    law = closure.alpha_law
+    if law is None:
+        return f"alpha_cu = {closure.alpha_cu} (constant)"
+    return f"alpha(C) with alpha_flow = {law.alpha_flow}, dilation_scale = {law.dilation_scale}"

@@ -18,7 +18,12 @@ Primitive recovery (exact, closed form for the dilatancy closure
 C = C* E1 / (E1 + alpha Fr d/h)): with M = C* Q2 - Q1 = (C* - C) h and
 K = |Q3| d / (E1 sqrt g), the closure is M h^(3/2) = K, so
 
-    h = (K / M)^(2/3),  C h = C* h - M,  U = Q3 / (alpha C h),  z_b = Q2 - h.
+    h = (K / M)^(2/3),  C h = C* h - M,  U = Q3 / (alpha(C) C h),  z_b = Q2 - h.
+
+The shape factor is the law alpha(C) = a_f + (1 - a_f) exp(-(1 - C/C*)/delta) (a_f =
+P_ALPHA, delta = P_ALPHA_SCALE; delta = 0: the constant a_f). The closure's alpha and the
+transport's alpha are the same function of C, so they cancel in M h^(3/2) = K: h and C
+stay closed form, and only U needs alpha(C).
 
 Where that map has no answer the kernels use a documented rest representation
 (see docs/granular-model.md):
@@ -67,7 +72,8 @@ P_WEPS = 12        # C h below which a layer counts as empty (half the resting l
 P_ZRIGID = 13      # elevation of the non-erodible base [m] (-1e30: none)
 P_SINPHI_S = 14    # sin of the static (start) friction angle: decides whether resting material moves
 P_GX = 15          # g sin(theta): gravity along an inclined plane (x along it; P_G is then g cos(theta))
-N_PARAMS = 16
+P_ALPHA_SCALE = 16  # dilation scale delta of the shape-factor law alpha(C) (0: alpha = P_ALPHA, constant)
+N_PARAMS = 17
 
 # A cell slower than this counts as at rest for the reconstruction (it is not reconstructed,
 # see face_admissible): the speed below which docs/granular-model.md calls a deposit at rest.
@@ -124,6 +130,30 @@ def _recover(q, p):
 
 
 @nb.njit(cache=True)
+def alpha_of_c(c, p):
+    """Shape factor alpha(C) = a_f + (1 - a_f) exp(-(1 - C/C*)/delta): 1 in compact material
+    (uniform c over the depth), the flowing value a_f in dilute flow; constant a_f if delta = 0."""
+    delta = p[P_ALPHA_SCALE]
+    a_f = p[P_ALPHA]
+    if delta <= 0.0:
+        return a_f
+    x = 1.0 - c / p[P_CSTAR]
+    return a_f + (1.0 - a_f) * math.exp(-max(x, 0.0) / delta)
+
+
+@nb.njit(cache=True)
+def dalpha_dc(c, p):
+    """d alpha / dC of ``alpha_of_c`` (0 for the constant law, and above C*, where alpha is 1)."""
+    delta = p[P_ALPHA_SCALE]
+    if delta <= 0.0:
+        return 0.0
+    x = 1.0 - c / p[P_CSTAR]
+    if x < 0.0:
+        return 0.0
+    return (1.0 - p[P_ALPHA]) * math.exp(-x / delta) / (delta * p[P_CSTAR])
+
+
+@nb.njit(cache=True)
 def _inv_w(w, w_eps):
     # 1/W away from an empty layer, smoothly to 0 as W -> 0 (like shallow water's dry velocity).
     if w >= w_eps:
@@ -168,7 +198,8 @@ def _grad_w(q, p, h, w, regime):
 def primitive(q, p):
     """(h, U, z_b, C, eta) of the state q."""
     h, w, regime = _recover(q, p)
-    return h, q[2] * _inv_w(w, p[P_WEPS]) / p[P_ALPHA], q[1] - h, w / h, q[1]
+    c = w / h
+    return h, q[2] * _inv_w(w, p[P_WEPS]) / alpha_of_c(c, p), q[1] - h, c, q[1]
 
 
 @nb.njit(cache=True)
@@ -186,7 +217,7 @@ def primitives(q, p, out):
 def flux(q, p):
     """(alpha C h U, h U, beta C h U^2); the hydrostatic g C h^2/2 is in ``ncp`` (see there)."""
     h, w, regime = _recover(q, p)
-    a = p[P_ALPHA]
+    a = alpha_of_c(w / h, p)
     iw = _inv_w(w, p[P_WEPS])
     q3 = q[2]
     return (q3, h * q3 * iw / a, p[P_BETA] * q3 * q3 * iw / (a * a))
@@ -236,7 +267,7 @@ def admissible(q, p):
 def face_admissible(qf, q0, p):
     """A second-order face state qf of the cell q0 is usable: admissible, and its velocity
     no faster than the cell's own speed plus its gravity-wave speed. The reconstruction is
-    linear in (eta, M, Q3), but U = Q3 / (alpha C h) is not: where the face's layer is
+    linear in (eta, M, Q3), but U = Q3 / (alpha(C) C h) is not: where the face's layer is
     nearly empty (C h -> 0) a bounded Q3 gives an unbounded U, and such a face would feed
     the Riemann solvers speeds the cell never had.
 
@@ -250,10 +281,9 @@ def face_admissible(qf, q0, p):
     if q0[2] == 0.0 or not admissible(qf, p):
         return False
     h0, w0, r0 = _recover(q0, p)
-    a = p[P_ALPHA]
-    u0 = abs(q0[2]) * _inv_w(w0, p[P_WEPS]) / a
+    u0 = abs(q0[2]) * _inv_w(w0, p[P_WEPS]) / alpha_of_c(w0 / h0, p)
     if u0 < CREEP_SPEED:
         return False
     hf, wf, rf = _recover(qf, p)
-    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / a
+    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / alpha_of_c(wf / hf, p)
     return uf <= 2.0 * u0 + math.sqrt(p[P_G] * max(h0, hf))

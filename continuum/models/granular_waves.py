@@ -9,7 +9,6 @@ import math
 import numba as nb
 
 from continuum.models.granular import (
-    P_ALPHA,
     P_BETA,
     P_CSTAR,
     P_G,
@@ -19,13 +18,18 @@ from continuum.models.granular import (
     _grad_w,
     _inv_w,
     _recover,
+    alpha_of_c,
+    dalpha_dc,
 )
 
 
 @nb.njit(cache=True)
 def _jac(q, p):
-    """A = dF/dQ + B(Q) as a 9-tuple (row major), analytic in every regime of the recovery."""
-    al = p[P_ALPHA]
+    """A = dF/dQ + B(Q) as a 9-tuple (row major), analytic in every regime of the recovery.
+
+    The shape factor alpha(C) of the fluxes h U = Q3 / (alpha C) and beta C h U^2 =
+    beta Q3^2 / (alpha^2 W) varies with C = W / h: its gradient enters through
+    grad(1/alpha) = -alpha'(C) / alpha^2 grad C, grad C = (h grad W - W grad h) / h^2."""
     g = p[P_G]
     h, w, regime = _recover(q, p)
     q3 = q[2]
@@ -33,14 +37,23 @@ def _jac(q, p):
     dw0, dw1, dw2 = _grad_w(q, p, h, w, regime)
     iw = _inv_w(w, p[P_WEPS])
     diw = _dinv_w(w, p[P_WEPS])
-    kb = p[P_BETA] / (al * al)
-    a10 = (dh0 * q3 * iw + h * q3 * diw * dw0) / al
-    a11 = (dh1 * q3 * iw + h * q3 * diw * dw1) / al
-    a12 = (dh2 * q3 * iw + h * iw + h * q3 * diw * dw2) / al
+    c = w / h
+    ia = 1.0 / alpha_of_c(c, p)
+    # grad(1/alpha) = -alpha' ia^2 (h grad W - W grad h) / h^2
+    k = -dalpha_dc(c, p) * ia * ia / (h * h)
+    di0 = k * (h * dw0 - w * dh0)
+    di1 = k * (h * dw1 - w * dh1)
+    di2 = k * (h * dw2 - w * dh2)
+    f2 = h * q3 * iw                      # the mixture flux times alpha
+    a10 = (dh0 * q3 * iw + h * q3 * diw * dw0) * ia + f2 * di0
+    a11 = (dh1 * q3 * iw + h * q3 * diw * dw1) * ia + f2 * di1
+    a12 = (dh2 * q3 * iw + h * iw + h * q3 * diw * dw2) * ia + f2 * di2
     # row 3: d(beta Q3^2 iw / alpha^2) + g W e2 + (g/2)(h grad W - W grad h)
-    a20 = kb * q3 * q3 * diw * dw0 + 0.5 * g * (h * dw0 - w * dh0)
-    a21 = kb * q3 * q3 * diw * dw1 + g * w + 0.5 * g * (h * dw1 - w * dh1)
-    a22 = kb * (2.0 * q3 * iw + q3 * q3 * diw * dw2) + 0.5 * g * (h * dw2 - w * dh2)
+    kb = p[P_BETA] * ia * ia
+    f3 = 2.0 * p[P_BETA] * q3 * q3 * iw * ia     # d(beta Q3^2 iw ia^2)/d(ia)
+    a20 = kb * q3 * q3 * diw * dw0 + f3 * di0 + 0.5 * g * (h * dw0 - w * dh0)
+    a21 = kb * q3 * q3 * diw * dw1 + f3 * di1 + g * w + 0.5 * g * (h * dw1 - w * dh1)
+    a22 = kb * (2.0 * q3 * iw + q3 * q3 * diw * dw2) + f3 * di2 + 0.5 * g * (h * dw2 - w * dh2)
     return (0.0, 0.0, 1.0, a10, a11, a12, a20, a21, a22)
 
 

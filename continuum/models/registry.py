@@ -111,7 +111,9 @@ def _gr_params(values: Mapping[str, float]) -> np.ndarray:
     p[gr.P_GX] = g * np.sin(theta)    # the driving gravity along the plane
     p[gr.P_CSTAR] = values["c_star"]
     p[gr.P_E1] = values["e1"]
-    p[gr.P_ALPHA] = values["alpha_cu"]
+    # the shape factor alpha(C) (Closure.model_values; without them the constant alpha_cu)
+    p[gr.P_ALPHA] = values.get("alpha_flow", values["alpha_cu"])
+    p[gr.P_ALPHA_SCALE] = values.get("alpha_dilation_scale", 0.0)
     p[gr.P_BETA] = values["beta_cu"]
     p[gr.P_SINPHI] = np.sin(np.radians(values["phi"]))
     p[gr.P_SINPHI_S] = np.sin(np.radians(max(values.get("phi_start", 0.0), values["phi"])))
@@ -166,8 +168,19 @@ def _gr_to_conserved(prim: Mapping[str, np.ndarray], p: np.ndarray) -> np.ndarra
     zb_eff = np.where(rest, eta - h_r, zb)
     q[..., 0] = w + cs * zb_eff
     q[..., 1] = eta
-    q[..., 2] = np.where(rest, 0.0, p[gr.P_ALPHA] * c * h * u)
+    q[..., 2] = np.where(rest, 0.0, shape_factor(c, p) * c * h * u)
     return q
+
+
+def shape_factor(c, p: np.ndarray) -> np.ndarray:
+    """alpha(C) of the parameter vector p on arrays (the kernels' ``granular.alpha_of_c``)."""
+    from continuum.models import granular as gr
+    from continuum.models.shape_factor import AlphaLaw
+
+    c = np.asarray(c, dtype=np.float64)
+    if p[gr.P_ALPHA_SCALE] <= 0.0:
+        return np.full(c.shape, p[gr.P_ALPHA])
+    return AlphaLaw(float(p[gr.P_ALPHA]), float(p[gr.P_ALPHA_SCALE])).alpha(c, p[gr.P_CSTAR])
 
 
 def _gr_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:

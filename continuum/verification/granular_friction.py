@@ -69,11 +69,12 @@ def decelerating_ode(case: Case) -> float:
     def rhs(t, y):
         return [drive * (cl.c_star * depth(y[0]) - m)]
 
-    q30 = cl.alpha_cu * conc * h0 * u0
+    q30 = float(cl.alpha(conc)) * conc * h0 * u0
     sol = solve_ivp(rhs, (0.0, case.t_end), [q30], method="DOP853", rtol=1e-12, atol=1e-16)
     q3 = float(sol.y[0, -1])
     h = depth(q3)
-    return q3 / (cl.alpha_cu * (cl.c_star * h - m))
+    w = cl.c_star * h - m
+    return q3 / (float(cl.alpha(w / h)) * w)
 
 
 def decelerating_flow_errors(cfls=(0.8, 0.4, 0.2, 0.1), orders=(1, 2), solver="hllem") -> pd.DataFrame:

@@ -150,13 +150,13 @@ def test_uniform_boundary_continues_the_initial_flow_for_the_closure_the_run_use
     Closure(phi=25.0, e1=0.05).write_json(tmp_path / "closure.json")
     for c, cl in ((case, Closure()), (case.with_closure(tmp_path / "closure.json"), Closure(phi=25.0, e1=0.05))):
         h, u, dx = 0.05, 0.5, c.grid.dx
-        conc = cl.c_star * cl.e1 / (cl.e1 + cl.alpha_cu * u / math.sqrt(cl.g * h) * cl.d / h)
+        conc = float(cl.concentration(np.array([h]), np.array([u]))[0])
         for side, x in (("left", -0.5 * dx), ("right", 2.0 + 0.5 * dx)):
             zb = -math.sin(math.radians(cl.phi)) * x
             bc = getattr(c, side)
             assert bc.code == 4 and bc.prescribed["Q1"].mean == pytest.approx(conc * h + cl.c_star * zb, rel=1e-12)
             assert bc.prescribed["Q2"].mean == pytest.approx(h + zb, rel=1e-12)
-            assert bc.prescribed["Q3"].mean == pytest.approx(cl.alpha_cu * conc * h * u, rel=1e-12)
+            assert bc.prescribed["Q3"].mean == pytest.approx(float(cl.alpha(conc)) * conc * h * u, rel=1e-12)
         assert c.left.prescribed["Q3"].amplitude == 2e-3 and c.left.prescribed["Q3"].period == 0.1
         assert c.right.prescribed["Q3"].amplitude == 0.0
 

@@ -22,14 +22,14 @@ from continuum.core.solver import solve
 
 ROOT = Path(__file__).resolve().parents[3]
 CL = Closure()
-VALUES = dict(GRANULAR.defaults, **CL.values())
+VALUES = dict(GRANULAR.defaults, **CL.model_values())      # with the default law alpha(C)
 P = _gr_params(VALUES)
 G = mt.GRANULAR
 
 
 def conserved(h, u, zb=0.0, closure=CL):
     c = float(closure.concentration(np.array([h]), np.array([u]))[0])
-    return (c * h + closure.c_star * zb, h + zb, closure.alpha_cu * c * h * u), c
+    return (c * h + closure.c_star * zb, h + zb, float(closure.alpha(c)) * c * h * u), c
 
 
 flowing = st.tuples(st.floats(0.002, 0.5), st.floats(-5.0, 5.0).filter(lambda u: abs(u) > 1e-3),
