@@ -55,6 +55,12 @@ class AlphaLaw:
         x = np.maximum(1.0 - np.asarray(c, dtype=np.float64) / c_star, 0.0)
         return self.alpha_flow + (1.0 - self.alpha_flow) * np.exp(-x / self.dilation_scale)
 
+    def slope(self, c, c_star: float) -> np.ndarray:
+        """d alpha / dC (0 above C*, where alpha is held at 1)."""
+        x = 1.0 - np.asarray(c, dtype=np.float64) / c_star
+        return np.where(x >= 0.0, (1.0 - self.alpha_flow) * np.exp(-np.maximum(x, 0.0) / self.dilation_scale)
+                        / (self.dilation_scale * c_star), 0.0)
+
     def to_json_dict(self) -> dict:
         return {"form": self.form, "alpha_flow": float(self.alpha_flow),
                 "dilation_scale": float(self.dilation_scale), "formula": FORMULA}

@@ -196,13 +196,14 @@ def _uniform_channel(length, cells, characteristic=True):
 def test_uniform_boundary_lets_the_outgoing_waves_leave():
     """Transparency: the 2 m channel fed with a small periodic discharge against the first 2 m of a
     4 m channel at t = 1.5 s (before anything comes back from its end). With the characteristic
-    treatment (outgoing waves from the interior) the truncation error is 0.5 % of the
-    perturbation (measured 1.25e-4 m/s of 0.024); imposing all three ghost components instead
-    reflects 24 times more (measured 3.0e-3 m/s)."""
+    treatment (outgoing waves from the interior) the truncation error is 0.8 % of the
+    perturbation (measured 1.62e-4 m/s of 0.019, default closure with alpha(C); 1.25e-4 of 0.024
+    with the constant alpha_cu = 0.663); imposing all three ghost components instead reflects 7.3
+    times more (measured 1.18e-3 m/s; 24 times with the constant alpha)."""
     long = solve(_uniform_channel(4.0, 400))
     ref = long.final("U")[:200]
     amplitude = np.abs(ref - 0.5).max()
     err = np.abs(solve(_uniform_channel(2.0, 200)).final("U") - ref).max()
     imposed = np.abs(solve(_uniform_channel(2.0, 200, characteristic=False)).final("U") - ref).max()
     assert err < 1e-2 * amplitude
-    assert imposed > 10 * err
+    assert imposed > 5 * err

@@ -47,11 +47,14 @@ def test_closure_json_round_trip(tmp_path):
 
 
 def test_concentration_relation_is_the_dilatancy_closure():
-    c = Closure()
     h, u = np.array([0.05, 0.1]), np.array([0.5, 2.0])
-    fr = u / np.sqrt(c.g * h)
-    expected = c.c_star * c.e1 / (c.e1 + c.alpha_cu * fr * c.d / h)
-    np.testing.assert_allclose(c.concentration(h, u), expected, rtol=1e-14)
+    constant = Closure(alpha_law=None)
+    fr = u / np.sqrt(constant.g * h)
+    expected = constant.c_star * constant.e1 / (constant.e1 + constant.alpha_cu * fr * constant.d / h)
+    np.testing.assert_allclose(constant.concentration(h, u), expected, rtol=1e-14)
+    c = Closure()                  # the default law alpha(C): C solves the same relation with alpha(C)
+    conc = c.concentration(h, u)
+    np.testing.assert_allclose(conc, c.c_star * c.e1 / (c.e1 + c.alpha(conc) * fr * c.d / h), rtol=1e-13)
     assert c.concentration(np.array([0.1]), np.array([0.0]))[0] == c.c_star
 
 
@@ -131,8 +134,9 @@ def test_cli_closure_option_records_the_closure(tmp_path):
     sol = Solution.read(out / "solution.h5")
     case = json.loads(sol.case_json)
     assert case["closure"]["values"]["phi"] == 22.0
-    # the file's values, with the pile case's pinned alpha_cu = 1 (its material is compact)
-    assert case["closure"]["source"].startswith(str(path)) and "alpha_cu = 1" in case["closure"]["source"]
+    # the file's closure, unchanged (the pile case pins nothing); a file without alpha_law: constant alpha
+    assert case["closure"]["source"] == str(path) and "alpha_law" not in case["closure"]
+    assert case["closure"]["values"]["alpha_cu"] == DEFAULTS["alpha_cu"]
     assert set(sol.fields) >= {"h", "U", "z_b", "C", "eta"}
 
 
