@@ -45,7 +45,10 @@ def _run(args) -> int:
     print(f"granflow: {case.name}: {case.model}, {case.grid.cells} cells, {case.numerics.solver} "
           f"order {case.numerics.order}, t_end = {case.t_end} s", file=sys.stderr)
     if case.spec.uses_closure:
-        print(f"granflow: closure: {case.closure.source}", file=sys.stderr)
+        law = case.closure.alpha_law
+        alpha = (f"alpha(C) with alpha_flow = {law.alpha_flow:g}, dilation_scale = {law.dilation_scale:g}" if law
+                 else f"constant alpha_cu = {case.closure.alpha_cu:g} (no alpha_law)")
+        print(f"granflow: closure: {case.closure.source}; shape factor {alpha}", file=sys.stderr)
     solution = solve(case, progress=Progress())
     path = solution.write(args.out / "solution.h5")
     if not args.no_plots:
