@@ -45,10 +45,7 @@ def _run(args) -> int:
     print(f"granflow: {case.name}: {case.model}, {case.grid.cells} cells, {case.numerics.solver} "
           f"order {case.numerics.order}, t_end = {case.t_end} s", file=sys.stderr)
     if case.spec.uses_closure:
-        law = case.closure.alpha_law
-        alpha = (f"alpha(C) with alpha_flow = {law.alpha_flow:g}, dilation_scale = {law.dilation_scale:g}" if law
-                 else f"constant alpha_cu = {case.closure.alpha_cu:g} (no alpha_law)")
-        print(f"granflow: closure: {case.closure.source}; shape factor {alpha}", file=sys.stderr)
+        print(f"granflow: closure: {case.closure.source}; shape factor {case.closure.alpha_text()}", file=sys.stderr)
     solution = solve(case, progress=Progress())
     path = solution.write(args.out / "solution.h5")
     if not args.no_plots:

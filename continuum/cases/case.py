@@ -424,6 +424,4 @@ def _boundary(value: Any, side: str) -> Boundary:
 
 
 def _law_text(law) -> str:
-    if law is None:
-        return "none (constant alpha_cu)"
-    return f"alpha_flow = {law.alpha_flow:g}, dilation_scale = {law.dilation_scale:g}"
+    return "none (constant alpha_cu)" if law is None else f"alpha_flow = {law.alpha_flow:g}, dilation_scale = {law.dilation_scale:g}"

@@ -162,6 +162,13 @@ class Closure:
             return np.full(np.shape(c), float(self.alpha_cu))
         return self.alpha_law.alpha(c, self.c_star)
 
+    def alpha_text(self) -> str:
+        """The shape factor in words, for logs and reports."""
+        law = self.alpha_law
+        if law is None:
+            return f"constant alpha_cu = {self.alpha_cu:g} (no alpha_law)"
+        return f"alpha(C) with alpha_flow = {law.alpha_flow:g}, dilation_scale = {law.dilation_scale:g}"
+
     def model_values(self) -> dict:
         """values() plus the shape factor as the model's parameter vector takes it: alpha_flow and
         alpha_dilation_scale (0: the constant alpha_flow = alpha_cu)."""

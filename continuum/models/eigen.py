@@ -156,7 +156,7 @@ def write_eigen_report(table: pd.DataFrame, out_dir: str | Path, closure: Closur
     text = f"""# Eigenvalues of the granular mobile-bed model
 
 Closure: {closure.concentration_relation.formula}, C* = {closure.c_star}, E1 = {closure.e1},
-{_alpha_text(closure)}, beta_cu = {closure.beta_cu}, d = {closure.d} m, g = {closure.g} m/s^2
+{closure.alpha_text()}, beta_cu = {closure.beta_cu}, d = {closure.d} m, g = {closure.g} m/s^2
 (source: {closure.source}).
 
 Matrix: the solver's own Jacobian A = dF/dQ + B(Q) (continuum.granular.jacobian); eigenvalues by
@@ -170,9 +170,3 @@ thesis's figures 4.6 and 4.7), `hyperbolicity_map.png` (smallest gap between eig
 """
     return write_text(out / "eigen.md", text)
 
-
-def _alpha_text(closure: Closure) -> str:
-    law = closure.alpha_law
-    if law is None:
-        return f"alpha_cu = {closure.alpha_cu} (constant)"
-    return f"alpha(C) with alpha_flow = {law.alpha_flow}, dilation_scale = {law.dilation_scale}"
