@@ -180,7 +180,7 @@ def mangeney_errors(cells=(200, 400, 800), orders=(1, 2), solver="hllem") -> pd.
 def independent_checks(quick: bool = False, progress=print) -> dict:
     """The granular checks against answers from outside the code, and the dam break's sensitivity
     to its regularisation, as the verify report shows them (name -> DataFrame)."""
-    from continuum.verification.granular_sensitivity import regularisation_sensitivity
+    from continuum.verification.granular_sensitivity import alpha_law_sensitivity, regularisation_sensitivity
 
     progress("verify: granular friction against the scipy ODE of a decelerating uniform flow")
     ode = decelerating_flow_errors(cfls=(0.8, 0.4, 0.2) if quick else (0.8, 0.4, 0.2, 0.1))
@@ -190,4 +190,6 @@ def independent_checks(quick: bool = False, progress=print) -> dict:
     mangeney = mangeney_errors(cells=(200, 800) if quick else (200, 400, 800, 1600))
     progress("verify: granular dam break, sensitivity to the regularisation")
     sens = regularisation_sensitivity(cells=150 if quick else 300, progress=None)
-    return {"ode": ode, "smooth": smooth, "mangeney": mangeney, "sensitivity": sens}
+    progress("verify: granular dam break, sensitivity to the shape-factor law alpha(C)")
+    alpha = alpha_law_sensitivity(cells=150 if quick else 300, progress=None)
+    return {"ode": ode, "smooth": smooth, "mangeney": mangeney, "sensitivity": sens, "alpha_law": alpha}

@@ -88,6 +88,12 @@ _INDEPENDENT = {
                     ["variant", "largest_erosion_m", "largest_speed_m_s", "at_rest_from_s", "deposit_slope_deg",
                      "change_largest_erosion_m", "change_largest_speed_m_s", "change_at_rest_from_s",
                      "change_deposit_slope_deg"]),
+    "alpha_law": ("Thesis dam break (HLLEM order 1) against the shape-factor law alpha(C) = alpha_flow + "
+                  "(1 - alpha_flow) exp(-(1 - C/C*)/dilation_scale) (docs/granular-model.md, \"alpha(C)\"): peak "
+                  "speed [m/s], time to rest [s], deposit slope [deg], the largest relative dilation 1 - C/C* of a "
+                  "moving cell, and the relative changes against the default law:",
+                  ["variant", "largest_speed_m_s", "at_rest_from_s", "deposit_slope_deg", "largest_moving_dilation",
+                   "change_largest_speed_m_s", "change_at_rest_from_s", "change_deposit_slope_deg"]),
 }
 
 
