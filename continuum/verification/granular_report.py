@@ -109,5 +109,7 @@ def _independent_parts(out: Path, independent: dict) -> list[str]:
                  "less than 10 %; the rigid base and max_flow_depth decide its erosion depth, peak speed and "
                  "time to rest (the flowing layer reaches down to whichever bounds it): the explicit "
                  "erosion law that would remove that dependence is not in the model yet "
-                 "(docs/granular-model.md).\n")
+                 "(docs/granular-model.md). The shape-factor law alpha(C) reproduces the former alpha_cu = 1 "
+                 "pin: the collapse's moving cells stay within about 1e-9 of C*, where alpha(C) = 1; a "
+                 "closure with a constant alpha_cu below 1 dilates the compact column and does not stop.\n")
     return parts

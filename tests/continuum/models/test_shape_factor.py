@@ -126,3 +126,22 @@ def test_bad_alpha_law_is_one_line(law, words):
     with pytest.raises(CaseError, match=words.replace("(", r"\(")) as err:
         Closure.from_mapping({"alpha_law": law})
     assert "\n" not in str(err.value)
+
+
+def test_compact_dam_break_with_the_law_behaves_as_alpha_one_and_a_constant_below_one_does_not():
+    """Compact material has uniform c over the depth, so alpha = 1 exactly (the physics the former
+    per-case pin encoded): the law must give the alpha = 1 collapse, while the constant 0.663 of a
+    closure without the law dilates the column and keeps it moving."""
+    from continuum.cases.deposit import deposit_summary
+    from continuum.verification.granular_sensitivity import alpha_law_sensitivity, sensitivity_case
+    from continuum.core.solver import solve
+
+    t = alpha_law_sensitivity(variants=(("law", {}), ("alpha 1", {"alpha_cu": 1.0})), cells=150)
+    law, one = t.iloc[0], t.iloc[1]
+    assert law.at_rest_from_s == one.at_rest_from_s
+    assert law.largest_speed_m_s == pytest.approx(one.largest_speed_m_s, rel=0.02)
+    assert law.deposit_slope_deg == pytest.approx(one.deposit_slope_deg, abs=0.1)
+    assert law.largest_moving_dilation < 1e-6
+    case = sensitivity_case({}, cells=150, t_end=0.5, closure={"alpha_cu": 0.663})
+    dep = deposit_summary(solve(case), phi_deg=20.0)
+    assert dep["at_rest_from_s"] is None and dep["largest_speed_m_s"] > 5 * one.largest_speed_m_s   # 1.7 m/s by 0.5 s
