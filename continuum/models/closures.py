@@ -12,7 +12,8 @@ Values (SI; angles in degrees on disk):
 - ``alpha_law`` (optional, closure.json's "alpha_law" table) the shape factor as a law of C,
   ``continuum.models.shape_factor.AlphaLaw``: alpha(C*) = 1, alpha_flow in dilute flow. Absent
   from a closure.json: alpha is the constant alpha_cu (what older files mean). The defaults and
-  an inline [closure] table without alpha_cu carry the thesis-shaped law (alpha_flow = 0.663)
+  an inline [closure] table without alpha_cu carry the thesis-shaped law (alpha_flow = 0.663);
+  in Python, ``Closure(alpha_cu=x)`` keeps that law: pass ``alpha_law=None`` for the constant x
 - ``beta_cu``  shape factor of the momentum flux, beta C h U^2, in (0, 2]
 - ``phi``      bed friction angle [deg] in tau0 = rho_s C g h sin(phi), in (0, 60)
 - ``d``        grain diameter [m], > 0
