@@ -46,7 +46,7 @@ def dam_break(cells: int, solver: str, order: int, steps: int) -> Case:
     })
 
 
-def granular_uniform(cells: int, solver: str, order: int, t_end: float) -> Case:
+def granular_uniform(cells: int, solver: str, order: int, t_end: float, closure: dict | None = None) -> Case:
     """Uniform granular flow h = 0.05 m, U = 0.5 m/s on the bed slope the friction sets
     (dz_b/dx = -sin(phi)), the ghost states being the same flow half a cell beyond each end
     (as continuum.verify_granular.uniform_case, without the inflow perturbation): every
@@ -61,6 +61,7 @@ def granular_uniform(cells: int, solver: str, order: int, t_end: float) -> Case:
             "numerics": {"solver": solver, "order": order, "cfl": 0.9},
             "boundary": boundary,
             "run": {"t_end": t_end, "snapshots": 1, "max_steps": steps_cap},
+            "closure": closure or {},
         })
 
     c = make({"left": "transmissive", "right": "transmissive"}, 1).closure
@@ -78,16 +79,16 @@ def granular_uniform(cells: int, solver: str, order: int, t_end: float) -> Case:
 _GRANULAR_DT_DX: dict = {}
 
 
-def granular_case(cells: int, solver: str, order: int, steps: int) -> Case:
+def granular_case(cells: int, solver: str, order: int, steps: int, closure: dict | None = None) -> Case:
     """The uniform flow with t_end = steps * dt. dt / dx (the same at every step in a uniform
     flow) is the first step of a short run on a small grid, once per scheme; the result reports
     the steps taken and the smallest final U, so a flow that changed or stopped shows."""
-    key = (solver, order)
+    key = (solver, order, json.dumps(closure, sort_keys=True))
     if key not in _GRANULAR_DT_DX:
         n, first = 200, []
-        solve(granular_uniform(n, solver, order, 0.01), progress=lambda t, *_: first.append(t))
+        solve(granular_uniform(n, solver, order, 0.01, closure), progress=lambda t, *_: first.append(t))
         _GRANULAR_DT_DX[key] = first[0] / (2.0 / n)
-    return granular_uniform(cells, solver, order, steps * _GRANULAR_DT_DX[key] * (2.0 / cells))
+    return granular_uniform(cells, solver, order, steps * _GRANULAR_DT_DX[key] * (2.0 / cells), closure)
 
 
 def timed(make, cells: int, solver: str, order: int, steps: int, repeats: int, warm):
@@ -204,6 +205,7 @@ def main() -> None:
             min(r[f"{s}_order1"].values()) >= 3 for s in SOLVERS)
     gr = granular(sizes, repeats, args.quick, sw_loop)
     results["granular"] = gr
+    results["granular_alpha_law_cost"] = alpha_law_cost(steps=100 if args.quick else 400, repeats=repeats + 2)
     results["targets_on_cpu_time"]["granular_within_2x_shallow_water"] = all(gr["meets_target"].values())
     print(json.dumps(results, indent=2))
     table(results)
@@ -239,6 +241,33 @@ def granular(sizes: dict, repeats: int, quick: bool, sw_loop_cpu: dict) -> dict:
                 out["shallow_water_cpu_time"].setdefault(key, {})[n] = sw
                 out["ratio_to_shallow_water_cpu_time"].setdefault(key, {})[n] = round(loop / sw, 3) if sw > 0 else 0.0
             out["meets_target"][key] = min(out["ratio_to_shallow_water_cpu_time"][key].values()) >= 0.5
+    return out
+
+
+def alpha_law_cost(cells: int = 10_000, steps: int = 400, repeats: int = 3) -> dict:
+    """What the shape-factor law alpha(C) (an exp per flux, recovery and Jacobian) costs: the
+    granular uniform flow with the default law against a closure with the constant alpha_cu =
+    0.663 (the baseline), the two measured alternately in the same run; time-loop CPU Mcups."""
+    constant = {"alpha_cu": 0.663}
+    out = {"problem": f"granular uniform flow, {cells} cells, {steps} steps, best of {repeats} (alternating)",
+           "unit": "million cell-updates per CPU-second of the time loop", "law": {}, "constant_alpha": {},
+           "ratio_law_to_constant": {}}
+    for solver, order in (("rusanov", 1), ("hllem", 1), ("hllem", 2)):
+        key = f"{solver}_order{order}"
+        best = {"law": 0.0, "constant_alpha": 0.0}
+        for name, cl in (("law", None), ("constant_alpha", constant)):
+            solve(granular_case(64, solver, order, 5, cl))          # compile / load outside the timing
+        for _ in range(repeats):
+            for name, cl in (("law", None), ("constant_alpha", constant)):
+                marks = []
+                solve(granular_case(cells, solver, order, steps, cl),
+                      progress=lambda *_: marks.append(time.process_time()))
+                if len(marks) > 1 and marks[-1] > marks[0]:
+                    best[name] = max(best[name], (len(marks) - 1) * cells / (marks[-1] - marks[0]) / 1e6)
+        for name, v in best.items():
+            out[name][key] = round(v, 3)
+        out["ratio_law_to_constant"][key] = round(best["law"] / best["constant_alpha"], 3) \
+            if best["constant_alpha"] > 0 else None
     return out
 
 

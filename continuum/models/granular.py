@@ -142,15 +142,18 @@ def alpha_of_c(c, p):
 
 
 @nb.njit(cache=True)
-def dalpha_dc(c, p):
-    """d alpha / dC of ``alpha_of_c`` (0 for the constant law, and above C*, where alpha is 1)."""
+def alpha_and_slope(c, p):
+    """(alpha(C), d alpha/dC) with one exp (the Jacobian needs both); the slope is 0 for the
+    constant law and above C*, where alpha is held at 1."""
     delta = p[P_ALPHA_SCALE]
+    a_f = p[P_ALPHA]
     if delta <= 0.0:
-        return 0.0
+        return a_f, 0.0
     x = 1.0 - c / p[P_CSTAR]
     if x < 0.0:
-        return 0.0
-    return (1.0 - p[P_ALPHA]) * math.exp(-x / delta) / (delta * p[P_CSTAR])
+        return 1.0, 0.0
+    e = (1.0 - a_f) * math.exp(-x / delta)
+    return a_f + e, e / (delta * p[P_CSTAR])
 
 
 @nb.njit(cache=True)

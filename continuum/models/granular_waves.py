@@ -18,8 +18,7 @@ from continuum.models.granular import (
     _grad_w,
     _inv_w,
     _recover,
-    alpha_of_c,
-    dalpha_dc,
+    alpha_and_slope,
 )
 
 
@@ -37,10 +36,10 @@ def _jac(q, p):
     dw0, dw1, dw2 = _grad_w(q, p, h, w, regime)
     iw = _inv_w(w, p[P_WEPS])
     diw = _dinv_w(w, p[P_WEPS])
-    c = w / h
-    ia = 1.0 / alpha_of_c(c, p)
+    alpha, slope = alpha_and_slope(w / h, p)
+    ia = 1.0 / alpha
     # grad(1/alpha) = -alpha' ia^2 (h grad W - W grad h) / h^2
-    k = -dalpha_dc(c, p) * ia * ia / (h * h)
+    k = -slope * ia * ia / (h * h)
     di0 = k * (h * dw0 - w * dh0)
     di1 = k * (h * dw1 - w * dh1)
     di2 = k * (h * dw2 - w * dh2)

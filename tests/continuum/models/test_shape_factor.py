@@ -82,7 +82,8 @@ def test_kernel_law_is_the_closure_law_and_one_at_c_star():
     assert kernel[0] == pytest.approx(0.5, abs=1e-9)           # exp(-1/0.03) ~ 3e-15
     step = 1e-7
     fd = (gr.alpha_of_c(0.5 + step, P_STEEP) - gr.alpha_of_c(0.5 - step, P_STEEP)) / (2 * step)
-    assert gr.dalpha_dc(0.5, P_STEEP) == pytest.approx(fd, rel=1e-6)
+    alpha, slope = gr.alpha_and_slope(0.5, P_STEEP)
+    assert alpha == gr.alpha_of_c(0.5, P_STEEP) and slope == pytest.approx(fd, rel=1e-6)
 
 
 def test_closure_json_carries_the_law_and_an_old_file_means_a_constant(tmp_path):
