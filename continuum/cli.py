@@ -47,7 +47,7 @@ def _run(args) -> int:
     print(f"granflow: {case.name}: {case.model}, {case.grid.cells} cells, {case.numerics.solver} "
           f"order {case.numerics.order}, t_end = {case.t_end} s", file=sys.stderr)
     if case.spec.uses_closure:
-        print(f"granflow: closure: {case.closure.source}", file=sys.stderr)
+        print(f"granflow: closure: {case.closure.source}; shape factor {case.closure.alpha_text()}", file=sys.stderr)
     solution = solve(case, progress=Progress())
     path = solution.write(args.out / "solution.h5")
     if not args.no_plots:

@@ -34,6 +34,8 @@ from continuum.models.closures import C_STAR_MAX, FORMAT, UNITS
 from continuum.models.closures import DILATANCY_FORMULA as RELATION
 from dem.simulation.scene import GRAVITY
 from granflow_io import write_text
+from continuum.models.shape_factor import AlphaLaw
+from workflows.alpha_law import fit_alpha_law_runs
 from workflows.calibrate_ratios import ratio_trends
 from workflows.fits import fit_concentration, linear_fit, mean_spread, t_quantile
 from workflows.quality_gate import check, distinct_count
@@ -193,6 +195,7 @@ def calibrate_runs(runs, *, left_out=None, table=None, target_width=None, target
     trend = linear_fit(np.column_stack([np.ones(n), Fr]), alpha, _err(runs, "alpha_cu"), names=["a0", "slope_per_Fr"])
     trend["model"] = "alpha_cu = a0 + slope_per_Fr Fr"
     fits["alpha_cu"]["trend_with_Fr"] = trend
+    fits["alpha_law"] = _alpha_law(runs, alpha, est, reasons)
 
     fric = _friction(slope, h / width, table)
     reasons["phi"] = fric["reason"]
@@ -241,7 +244,32 @@ def calibrate_runs(runs, *, left_out=None, table=None, target_width=None, target
                         "left_out": left_out, "fits": fits, "ratios": ratios, "data": data, "campaign": source},
         "runs": runs["job"].tolist(),
     }
+    if fits["alpha_law"].get("alpha_law"):
+        closure["alpha_law"] = fits["alpha_law"]["alpha_law"]
     return _clean(closure)
+
+
+def _alpha_law(runs, alpha, est: dict, reasons: dict) -> dict:
+    """The shape factor as a law of C (workflows/alpha_law.py), tending to 1 at C*.
+
+    When the law's two parameters cannot be fitted (too few distinct C, or C* not fitted),
+    closure.json still carries a law rather than the constant alpha_cu, which would dilate a
+    compact collapse without bound (docs/granular-model.md): alpha_flow = the campaign's mean
+    alpha_cu (capped at 1) and the default dilation scale, marked as not fitted."""
+    if reasons.get("c_star") is None and "c_star" in est:
+        fit = fit_alpha_law_runs(runs, est["c_star"][0])
+        if fit.get("converged"):
+            fit["fitted"], fit["reason"] = True, None
+            return fit
+        why = fit.get("reason")
+    else:
+        fit, why = {}, "C* is not fitted"
+    mean = float(np.mean(alpha))
+    law = AlphaLaw(alpha_flow=min(max(mean, 1e-6), 1.0))
+    return {**{k: v for k, v in fit.items() if k != "alpha_law"}, "converged": False, "fitted": False,
+            "reason": f"the law was not fitted ({why}); closure.json carries alpha_flow = the campaign's mean "
+                      f"alpha_cu {law.alpha_flow:.4g} with the default dilation scale {law.dilation_scale:g}",
+            "alpha_law": law.to_json_dict()}
 
 
 def _range(x) -> list[float]:

@@ -36,6 +36,16 @@ def summary_lines(closure: dict) -> list[str]:
     lines.append(f"alpha_cu = {value_text(closure, 'alpha_cu')} (trend with Fr: "
                  + _trend(fits["alpha_cu"]["trend_with_Fr"], "slope_per_Fr") + f"), "
                  f"beta_cu = {value_text(closure, 'beta_cu')}")
+    law = fits.get("alpha_law") or {}
+    if law.get("alpha_law"):
+        a = law["alpha_law"]
+        if law.get("fitted"):
+            par = law["parameters"]
+            lines.append(f"alpha(C) law: alpha_flow = {a['alpha_flow']:.4g} +- {par['alpha_flow']['stderr']:.2g}, "
+                         f"dilation_scale = {a['dilation_scale']:.3g} +- {par['dilation_scale']['stderr']:.2g} "
+                         f"(dof {law.get('dof')})")
+        else:
+            lines.append(f"alpha(C) law (!) {law['reason']}")
     fr = fits["friction"]
     wall = ""
     if fr.get("converged"):

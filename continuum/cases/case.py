@@ -245,14 +245,21 @@ class Case:
             # physics dictates whatever the calibration says (the compact dam break: alpha_cu = 1)
             path = table.pop("file")
             pinned = Closure.from_mapping(table)           # validates the pinned keys and values
-            values = {k: getattr(pinned, k) for k in table if k != "relation"}
+            values = {k: getattr(pinned, k) for k in table if k not in ("relation", "alpha_law")}
             base = Closure.from_json(path, pinned=values)  # pinned values stand in for not-fitted ones
             if not table:
                 return base
             raw = json.loads(Path(path).read_text()).get("values", {})
-            note = ", ".join(f"{k} = {v:g} (file: " + ("not fitted" if raw.get(k) is None else f"{raw[k]:g}") + ")"
-                             for k, v in values.items())
-            return dataclasses.replace(base, **values, source=f"{base.source}, with the case's {note}")
+            note = [f"{k} = {v:g} (file: " + ("not fitted" if raw.get(k) is None else f"{raw[k]:g}") + ")"
+                    for k, v in values.items()]
+            if "alpha_law" in table or "alpha_cu" in table:
+                # a pinned alpha_cu without a law pins the constant; a pinned law replaces the file's
+                values["alpha_law"] = pinned.alpha_law
+                if "alpha_law" in table:
+                    note.append(f"alpha_law {_law_text(pinned.alpha_law)} (file: {_law_text(base.alpha_law)})")
+                elif base.alpha_law is not None:
+                    note.append(f"constant alpha (file: alpha_law {_law_text(base.alpha_law)})")
+            return dataclasses.replace(base, **values, source=f"{base.source}, with the case's {', '.join(note)}")
         return Closure.from_mapping(table, source="inline [closure] table" if table else
                                     "defaults (thesis values, see continuum/models/closures.py)")
 
@@ -267,7 +274,7 @@ class Case:
         values = dict(self.spec.defaults)
         values.update(self.parameters)
         if self.spec.uses_closure:
-            values.update(self.closure.values())
+            values.update(self.closure.model_values())
         return values
 
     def initial_primitive(self) -> dict:
@@ -417,3 +424,7 @@ def _boundary(value: Any, side: str) -> Boundary:
             raise CaseError(f"{path}: an inflow must prescribe at least one conserved variable")
         return Boundary(kind="inflow", prescribed=prescribed, ghosts=ghosts)
     raise CaseError(f"{path} = {value!r} must be a boundary name or an inflow table")
+
+
+def _law_text(law) -> str:
+    return "none (constant alpha_cu)" if law is None else f"alpha_flow = {law.alpha_flow:g}, dilation_scale = {law.dilation_scale:g}"

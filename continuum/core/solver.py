@@ -27,7 +27,7 @@ if TYPE_CHECKING:  # the core takes a Case and returns a Solution, but needs nei
     from continuum.cases.solution import Solution
 
 MAX_RETRIES = 8
-KERNEL_PARAMS = 24   # length of the parameter tuple the kernels receive (room above the largest model, 16)
+KERNEL_PARAMS = 24   # length of the parameter tuple the kernels receive (room above the largest model, the granular 17)
 
 
 @dataclass

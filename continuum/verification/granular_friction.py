@@ -69,11 +69,12 @@ def decelerating_ode(case: Case) -> float:
     def rhs(t, y):
         return [drive * (cl.c_star * depth(y[0]) - m)]
 
-    q30 = cl.alpha_cu * conc * h0 * u0
+    q30 = float(cl.alpha(conc)) * conc * h0 * u0
     sol = solve_ivp(rhs, (0.0, case.t_end), [q30], method="DOP853", rtol=1e-12, atol=1e-16)
     q3 = float(sol.y[0, -1])
     h = depth(q3)
-    return q3 / (cl.alpha_cu * (cl.c_star * h - m))
+    w = cl.c_star * h - m
+    return q3 / (float(cl.alpha(w / h)) * w)
 
 
 def decelerating_flow_errors(cfls=(0.8, 0.4, 0.2, 0.1), orders=(1, 2), solver="hllem") -> pd.DataFrame:
@@ -179,7 +180,7 @@ def mangeney_errors(cells=(200, 400, 800), orders=(1, 2), solver="hllem") -> pd.
 def independent_checks(quick: bool = False, progress=print) -> dict:
     """The granular checks against answers from outside the code, and the dam break's sensitivity
     to its regularisation, as the verify report shows them (name -> DataFrame)."""
-    from continuum.verification.granular_sensitivity import regularisation_sensitivity
+    from continuum.verification.granular_sensitivity import alpha_law_sensitivity, regularisation_sensitivity
 
     progress("verify: granular friction against the scipy ODE of a decelerating uniform flow")
     ode = decelerating_flow_errors(cfls=(0.8, 0.4, 0.2) if quick else (0.8, 0.4, 0.2, 0.1))
@@ -189,4 +190,6 @@ def independent_checks(quick: bool = False, progress=print) -> dict:
     mangeney = mangeney_errors(cells=(200, 800) if quick else (200, 400, 800, 1600))
     progress("verify: granular dam break, sensitivity to the regularisation")
     sens = regularisation_sensitivity(cells=150 if quick else 300, progress=None)
-    return {"ode": ode, "smooth": smooth, "mangeney": mangeney, "sensitivity": sens}
+    progress("verify: granular dam break, sensitivity to the shape-factor law alpha(C)")
+    alpha = alpha_law_sensitivity(cells=150 if quick else 300, progress=None)
+    return {"ode": ode, "smooth": smooth, "mangeney": mangeney, "sensitivity": sens, "alpha_law": alpha}

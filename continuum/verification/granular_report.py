@@ -88,6 +88,12 @@ _INDEPENDENT = {
                     ["variant", "largest_erosion_m", "largest_speed_m_s", "at_rest_from_s", "deposit_slope_deg",
                      "change_largest_erosion_m", "change_largest_speed_m_s", "change_at_rest_from_s",
                      "change_deposit_slope_deg"]),
+    "alpha_law": ("Thesis dam break (HLLEM order 1) against the shape-factor law alpha(C) = alpha_flow + "
+                  "(1 - alpha_flow) exp(-(1 - C/C*)/dilation_scale) (docs/granular-model.md, \"alpha(C)\"): peak "
+                  "speed [m/s], time to rest [s], deposit slope [deg], the largest relative dilation 1 - C/C* of a "
+                  "moving cell, and the relative changes against the default law:",
+                  ["variant", "largest_speed_m_s", "at_rest_from_s", "deposit_slope_deg", "largest_moving_dilation",
+                   "change_largest_speed_m_s", "change_at_rest_from_s", "change_deposit_slope_deg"]),
 }
 
 
@@ -103,5 +109,7 @@ def _independent_parts(out: Path, independent: dict) -> list[str]:
                  "less than 10 %; the rigid base and max_flow_depth decide its erosion depth, peak speed and "
                  "time to rest (the flowing layer reaches down to whichever bounds it): the explicit "
                  "erosion law that would remove that dependence is not in the model yet "
-                 "(docs/granular-model.md).\n")
+                 "(docs/granular-model.md). The shape-factor law alpha(C) reproduces the former alpha_cu = 1 "
+                 "pin: the collapse's moving cells stay within about 1e-9 of C*, where alpha(C) = 1; a "
+                 "closure with a constant alpha_cu below 1 dilates the compact column and does not stop.\n")
     return parts

@@ -23,7 +23,10 @@ def _partial_closure(tmp_path):
 
 
 def _case(tmp_path, extra_closure=""):
-    text = DAM.read_text().replace("[closure]\n", "[closure]\n" + extra_closure)
+    text = DAM.read_text()
+    if extra_closure:   # the shipped case may have no [closure] table (it pins nothing)
+        text = (text.replace("[closure]\n", "[closure]\n" + extra_closure) if "[closure]\n" in text
+                else text.rstrip("\n") + "\n\n[closure]\n" + extra_closure)
     text = text.replace("t_end = 1.0", "t_end = 0.3").replace("cells = 300", "cells = 120")
     path = tmp_path / "case.toml"
     path.write_text(text)

@@ -150,13 +150,13 @@ def test_uniform_boundary_continues_the_initial_flow_for_the_closure_the_run_use
     Closure(phi=25.0, e1=0.05).write_json(tmp_path / "closure.json")
     for c, cl in ((case, Closure()), (case.with_closure(tmp_path / "closure.json"), Closure(phi=25.0, e1=0.05))):
         h, u, dx = 0.05, 0.5, c.grid.dx
-        conc = cl.c_star * cl.e1 / (cl.e1 + cl.alpha_cu * u / math.sqrt(cl.g * h) * cl.d / h)
+        conc = float(cl.concentration(np.array([h]), np.array([u]))[0])
         for side, x in (("left", -0.5 * dx), ("right", 2.0 + 0.5 * dx)):
             zb = -math.sin(math.radians(cl.phi)) * x
             bc = getattr(c, side)
             assert bc.code == 4 and bc.prescribed["Q1"].mean == pytest.approx(conc * h + cl.c_star * zb, rel=1e-12)
             assert bc.prescribed["Q2"].mean == pytest.approx(h + zb, rel=1e-12)
-            assert bc.prescribed["Q3"].mean == pytest.approx(cl.alpha_cu * conc * h * u, rel=1e-12)
+            assert bc.prescribed["Q3"].mean == pytest.approx(float(cl.alpha(conc)) * conc * h * u, rel=1e-12)
         assert c.left.prescribed["Q3"].amplitude == 2e-3 and c.left.prescribed["Q3"].period == 0.1
         assert c.right.prescribed["Q3"].amplitude == 0.0
 
@@ -196,13 +196,14 @@ def _uniform_channel(length, cells, characteristic=True):
 def test_uniform_boundary_lets_the_outgoing_waves_leave():
     """Transparency: the 2 m channel fed with a small periodic discharge against the first 2 m of a
     4 m channel at t = 1.5 s (before anything comes back from its end). With the characteristic
-    treatment (outgoing waves from the interior) the truncation error is 0.5 % of the
-    perturbation (measured 1.25e-4 m/s of 0.024); imposing all three ghost components instead
-    reflects 24 times more (measured 3.0e-3 m/s)."""
+    treatment (outgoing waves from the interior) the truncation error is 0.8 % of the
+    perturbation (measured 1.62e-4 m/s of 0.019, default closure with alpha(C); 1.25e-4 of 0.024
+    with the constant alpha_cu = 0.663); imposing all three ghost components instead reflects 7.3
+    times more (measured 1.18e-3 m/s; 24 times with the constant alpha)."""
     long = solve(_uniform_channel(4.0, 400))
     ref = long.final("U")[:200]
     amplitude = np.abs(ref - 0.5).max()
     err = np.abs(solve(_uniform_channel(2.0, 200)).final("U") - ref).max()
     imposed = np.abs(solve(_uniform_channel(2.0, 200, characteristic=False)).final("U") - ref).max()
     assert err < 1e-2 * amplitude
-    assert imposed > 10 * err
+    assert imposed > 5 * err
