@@ -32,6 +32,7 @@ LEVEL = 0.95          # two-sided level of every interval
 MIN_DISTINCT_C = 3    # concentrations that differ by more than DISTINCT_C (relative)
 MIN_DOF = 2
 DISTINCT_C = 1e-3
+RESOLVE_SCALES = 3.0   # a run within this many dilation scales of C* must exist
 NAMES = ("alpha_flow", "dilation_scale")
 
 
@@ -146,6 +147,21 @@ def fit_alpha_law(alpha, c, c_star: float, alpha_stderr=None, c_stderr=None, fro
     if loose:
         return {**out, "converged": False,
                 "reason": ", ".join(loose) + " not determined by the data (standard error above 100 %)"}
+    # A zero standard error is not precision: the least squares stopped against a bound or on a
+    # flat direction (e.g. every run so dilute that the law is flat there), where the covariance
+    # is degenerate. Refuse it like an undetermined parameter.
+    flat = [k for k, v in zip(NAMES, popt)
+            if (chi2 > 0 and not params[k]["stderr"] > 0) or v <= 1.0001e-6 or v >= 1.0]
+    # The scale is seen only by runs within a few scales of C*: beyond them the law is flat, its
+    # derivative in dilation_scale vanishes, and the pseudo-inverse covariance reports a tiny
+    # (meaningless) error instead of an infinite one.
+    if float(np.min(x)) > RESOLVE_SCALES * popt[1] and "dilation_scale" not in flat:
+        flat.append("dilation_scale")
+    if flat:
+        return {**out, "converged": False,
+                "reason": ", ".join(flat) + " not determined by the data (the runs do not resolve alpha's rise "
+                                           f"towards 1 at C*: the most compact lies {float(np.min(x)):.3g} from C* "
+                                           f"in 1 - C/C*, the fitted scale is {popt[1]:.3g})"}
     out["converged"] = True
     out["alpha_law"] = {"form": FORM, "alpha_flow": float(popt[0]), "dilation_scale": float(popt[1])}
     if not out["sampled"]["beyond_two_scales"]:

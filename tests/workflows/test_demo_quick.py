@@ -46,7 +46,7 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
     assert "stand-in: not fitted" in case_text
     assert "Partial closure" in (out / "continuum" / "NOTE.md").read_text()
     ens = json.loads((out / "continuum" / "granular_dam_break" / "ensemble.json").read_text())
-    assert ens["finished"] == 4 and ens["drawn"] == ["beta_cu"]       # alpha_cu pinned, the rest stand-ins
+    assert ens["finished"] == 4 and ens["drawn"] == ["alpha_cu", "beta_cu"]   # the rest are stand-ins
     # `granflow calibrate` refuses the partial closure unless --allow-partial
     args = ["calibrate", str(out / "campaign"), "-o", str(tmp_path / "c.json"), "--include-unsteady", "--no-figures"]
     assert main(args) == 3

@@ -22,6 +22,8 @@ def _setup(tmp_path, cov_names, variances):
     closure = tmp_path / "closure.json"
     closure.write_text(json.dumps(cl))
     text = (ROOT / "cases" / "granular_dam_break.toml").read_text()
+    if "[closure]\n" not in text:      # the shipped case pins nothing: an empty table to add pins to
+        text = text.rstrip("\n") + "\n\n[closure]\n"
     case = tmp_path / "case.toml"
     case.write_text(text.replace("t_end = 1.0", "t_end = 0.5").replace("cells = 300", "cells = 150"))
     return cl, closure, case
