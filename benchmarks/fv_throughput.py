@@ -10,9 +10,13 @@ and cell counts, on a flow that keeps moving through the timed steps (uniform
 flow on the friction slope, every cell moving), and set next to the
 shallow-water figure: the target is granular within a factor 2 of shallow
 water on CPU time (ratio >= 0.5). Prints JSON on stdout and a short table on
-stderr.
+stderr, and writes the same JSON and a plot of Mcups against cells (every scheme, shallow
+water and granular, PyClaw when present) to --out.
 
-    python benchmarks/fv_throughput.py [--quick]
+    python benchmarks/fv_throughput.py [--quick] [--cells 10000 100000 1000000] [--out out-bench]
+
+By default 1e4 and 1e5 cells (a few minutes on a shared machine); the issue's targets at
+1e6 cells need --cells 10000 100000 1000000.
 """
 from __future__ import annotations
 
@@ -21,6 +25,7 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
@@ -29,6 +34,8 @@ import numpy as np  # noqa: E402
 from continuum.cases.case import Case  # noqa: E402
 from continuum.core.riemann import SOLVERS  # noqa: E402
 from continuum.core.solver import solve  # noqa: E402
+from fv_plot import plot_throughput  # noqa: E402  (benchmarks/fv_plot.py, beside this script)
+from granflow_io import write_text  # noqa: E402
 from versions import library_versions  # noqa: E402  (benchmarks/versions.py, beside this script)
 
 G = 9.81
@@ -130,7 +137,15 @@ def granular_mcups(cells: int, solver: str, order: int, steps: int, repeats: int
     return wall, cpu, loop, sol.steps, float(sol.final("U").min())
 
 
-def pyclaw_mcups(cells: int, steps: int, repeats: int):
+PYCLAW_SOLVER = ("PyClaw ClawSolver1D, kernel_language Fortran, riemann.shallow_roe_with_efix_1D, "
+                 "extrapolation boundaries, CFL 0.9; order 1 (Godunov) and order 2 (Lax-Wendroff with "
+                 "the MC limiter, PyClaw's default classic scheme)")
+
+
+def pyclaw_mcups(cells: int, steps: int, repeats: int, order: int = 2):
+    """PyClaw's classic Fortran solver on the same dam break: best (wall-clock, CPU) Mcups of
+    Controller.run() (what a PyClaw user waits for, its per-step Python work included); None
+    when clawpack is not importable."""
     try:
         from clawpack import pyclaw, riemann
     except ImportError:
@@ -139,6 +154,7 @@ def pyclaw_mcups(cells: int, steps: int, repeats: int):
     for _ in range(repeats):
         solver = pyclaw.ClawSolver1D(riemann.shallow_roe_with_efix_1D)
         solver.kernel_language = "Fortran"
+        solver.order = order
         solver.limiters = pyclaw.limiters.tvd.MC
         solver.bc_lower[0] = pyclaw.BC.extrap
         solver.bc_upper[0] = pyclaw.BC.extrap
@@ -167,15 +183,45 @@ def pyclaw_mcups(cells: int, steps: int, repeats: int):
     return best_wall, best_cpu
 
 
+def steps_for(cells: int, quick: bool) -> int:
+    """Steps per timed run: 400 at 1e4 cells, fewer on larger grids (about 4e6 cell updates,
+    at least 20 steps); a quarter of that with --quick."""
+    steps = max(20, min(400, int(4e6 / cells)))
+    return max(4, steps // 4) if quick else steps
+
+
+def pyclaw_comparison(results: dict, sizes: dict, repeats: int) -> None:
+    """PyClaw at orders 1 and 2 on the same cell counts, and our schemes' ratios to it (to the
+    PyClaw run of the same order), wall clock and CPU time, in ``results``."""
+    claw = {order: {str(n): pyclaw_mcups(n, s, repeats, order) for n, s in sizes.items()} for order in (1, 2)}
+    if any(v is None for by_n in claw.values() for v in by_n.values()):
+        results["pyclaw_classic"] = ("clawpack not importable (apt-get install gfortran, then "
+                                     "pip install clawpack==5.14.0; make bench does this when gfortran exists)")
+        return
+    results["pyclaw_solver"] = PYCLAW_SOLVER
+    results["pyclaw_classic"] = {f"order_{o}": {n: round(v[0], 2) for n, v in by_n.items()} for o, by_n in claw.items()}
+    results["pyclaw_classic_cpu_time"] = {f"order_{o}": {n: round(v[1], 2) for n, v in by_n.items()}
+                                          for o, by_n in claw.items()}
+    for ours, theirs, index in (("shallow_water", "ratio_to_pyclaw_wall_clock", 0),
+                                ("shallow_water_cpu_time", "ratio_to_pyclaw_cpu_time", 1)):
+        results[theirs] = {key: {n: round(v / claw[int(key[-1])][n][index], 2) for n, v in vals.items()}
+                           for key, vals in results[ours].items()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true", help="fewer steps (for a smoke run)")
+    ap.add_argument("--quick", action="store_true", help="fewer steps and repeats (for a smoke run)")
+    ap.add_argument("--cells", type=int, nargs="+", default=[10_000, 100_000],
+                    help="cell counts (default 1e4 1e5; the issue's targets are at 1e4, 1e5 and 1e6)")
+    ap.add_argument("--out", default="out-bench", help="folder for fv_throughput.json and fv_throughput.png")
     args = ap.parse_args()
-    sizes = {10_000: 400 if not args.quick else 100, 1_000_000: 20 if not args.quick else 4}
+    if any(n < 64 for n in args.cells):
+        ap.error(f"--cells {min(args.cells)} is too small; allowed: at least 64 cells")
+    sizes = {n: steps_for(n, args.quick) for n in sorted(set(args.cells))}
     repeats = 3 if not args.quick else 1
     results = {"unit": "million cell-updates per second, single thread, best of repeats (wall clock)",
                "problem": "shallow-water dam break h = 1 | 0.5", "load_average_1min": os.getloadavg()[0],
-               "versions": library_versions(),
+               "versions": library_versions(), "steps": {str(n): s for n, s in sizes.items()},
                "shallow_water": {}, "shallow_water_cpu_time": {}}
     sw_loop = {}   # time-loop CPU Mcups, the shallow-water side of the granular comparison
     for solver in SOLVERS:
@@ -186,31 +232,30 @@ def main() -> None:
                 results["shallow_water"].setdefault(key, {})[str(n)] = round(wall, 2)
                 results["shallow_water_cpu_time"].setdefault(key, {})[str(n)] = round(cpu, 2)
                 sw_loop.setdefault(key, {})[str(n)] = round(loop, 2)
-    claw = {str(n): pyclaw_mcups(n, s, repeats) for n, s in sizes.items()}
-    if all(v is None for v in claw.values()):
-        results["pyclaw_classic"] = "clawpack not importable (pip install clawpack after apt-get install gfortran)"
-    else:
-        results["pyclaw_classic"] = {k: round(v[0], 2) for k, v in claw.items()}
-        results["pyclaw_classic_cpu_time"] = {k: round(v[1], 2) for k, v in claw.items()}
-        results["ratio_to_pyclaw_cpu_time"] = {
-            key: {n: round(v / claw[n][1], 2) for n, v in vals.items()}
-            for key, vals in results["shallow_water_cpu_time"].items()
-        }
+    pyclaw_comparison(results, sizes, repeats)
     sw = results["shallow_water_cpu_time"]
-    results["targets_on_cpu_time"] = {
+    targets = results["targets_on_cpu_time"] = {
         "rusanov_order1_ge_30": min(sw["rusanov_order1"].values()) >= 30,
         "hllem_ge_10": min(min(sw["hllem_order1"].values()), min(sw["hllem_order2"].values())) >= 10,
     }
-    if "ratio_to_pyclaw_cpu_time" in results:
-        r = results["ratio_to_pyclaw_cpu_time"]
-        results["targets_on_cpu_time"]["first_order_ge_3x_pyclaw"] = all(
-            min(r[f"{s}_order1"].values()) >= 3 for s in SOLVERS)
+    if "ratio_to_pyclaw_wall_clock" in results:
+        r = results["ratio_to_pyclaw_wall_clock"]
+        results["targets_on_wall_clock"] = {"first_order_ge_3x_pyclaw_order1": all(
+            min(r[f"{s}_order1"].values()) >= 3 for s in SOLVERS)}
     gr = granular(sizes, repeats, args.quick, sw_loop)
     results["granular"] = gr
     results["granular_alpha_law_cost"] = alpha_law_cost(steps=100 if args.quick else 400, repeats=repeats + 2)
-    results["targets_on_cpu_time"]["granular_within_2x_shallow_water"] = all(gr["meets_target"].values())
-    print(json.dumps(results, indent=2))
+    targets["granular_within_2x_shallow_water"] = all(gr["meets_target"].values())
+    targets["granular_hllem_order1_ge_6"] = min(gr["cpu_time"]["hllem_order1"].values()) >= 6
+    targets["granular_order2_ge_4"] = all(min(gr["cpu_time"][f"{s}_order2"].values()) >= 4 for s in SOLVERS)
+    text = json.dumps(results, indent=2)
+    print(text)
     table(results)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "fv_throughput.json", text + "\n")
+    plot_throughput(results, out / "fv_throughput.png")
+    print(f"wrote {out / 'fv_throughput.json'} and {out / 'fv_throughput.png'}", file=sys.stderr)
 
 
 def granular(sizes: dict, repeats: int, quick: bool, sw_loop_cpu: dict) -> dict:

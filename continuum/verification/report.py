@@ -12,6 +12,9 @@ import pandas as pd  # noqa: E402
 
 from continuum.verification.granular_report import write_granular_section  # noqa: E402
 from continuum.verification.shallow_water import RIEMANN_PROBLEMS, riemann_case  # noqa: E402
+from continuum.verification.leveque import leveque_section  # noqa: E402
+from continuum.verification.pyclaw_oracle import INSTALL_HINT  # noqa: E402
+from continuum.verification.steady_bump import steady_bump_section  # noqa: E402
 from continuum.verification.suite import VerificationResults  # noqa: E402
 from continuum.verification.tables import md_table  # noqa: E402
 from granflow_io import save_figure, write_csv, write_text  # noqa: E402
@@ -187,6 +190,12 @@ Cheapest scheme reaching an L1 target (plot: `error_vs_time.png`):
 Wall times are single measurements on a shared machine: read them as ratios
 between schemes, not as absolute figures.
 """
+    if results.steady_bump is not None:
+        write_csv(results.steady_bump, out / "steady_bump_errors.csv", index=False)
+        text += "\n" + steady_bump_section(results.steady_bump)
+        if results.leveque_pyclaw is not None:
+            write_csv(results.leveque_pyclaw, out / "leveque_pyclaw_errors.csv", index=False)
+        text += "\n" + leveque_section(results.leveque_pyclaw, INSTALL_HINT)
     if results.granular_stress is not None or results.granular_convergence is not None:
         section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence,
                                          independent=results.granular_independent)

@@ -15,6 +15,9 @@ from continuum.verification.shallow_water import (
     riemann_errors,
     smooth_convergence,
 )
+from continuum.verification import pyclaw_oracle
+from continuum.verification.leveque import leveque_pyclaw_errors
+from continuum.verification.steady_bump import SCHEMES as BUMP_SCHEMES, steady_bump_errors
 from continuum.verification.wet_dry import dry_bed_step_errors, lake_at_rest_wet_dry, swashes_errors, thacker_errors
 
 
@@ -31,6 +34,8 @@ class VerificationResults:
     granular_stress: pd.DataFrame | None = None
     granular_convergence: pd.DataFrame | None = None
     granular_independent: dict | None = None   # name -> DataFrame (granular_friction.independent_checks)
+    steady_bump: pd.DataFrame | None = None      # steady_bump.steady_bump_errors
+    leveque_pyclaw: pd.DataFrame | None = None   # leveque.leveque_pyclaw_errors; None without clawpack
 
 
 def run_verification(quick: bool = False, progress=print) -> VerificationResults:
@@ -52,6 +57,15 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
     dry_step = dry_bed_step_errors(wd_cells)
     progress(f"verify: SWASHES dam breaks (Ritter, Stoker, over a bed step) at {wd_cells} cells")
     swashes = swashes_errors(wd_cells)
+    bump_cells = (100, 200, 400) if quick else (200, 400, 800)
+    progress(f"verify: steady flows over a bump, run to steady state, against SWASHES and Bernoulli at {bump_cells} cells")
+    bump = steady_bump_errors(bump_cells, schemes=[("hllem", 1), ("hllem", 2)] if quick else BUMP_SCHEMES)
+    leveque_pyclaw = None
+    if pyclaw_oracle.available():
+        progress("verify: LeVeque perturbation over a bump against PyClaw")
+        leveque_pyclaw = leveque_pyclaw_errors((200, 400, 800), reference_cells=3200 if quick else 6400)
+    else:
+        progress(f"verify: LeVeque against PyClaw skipped: {pyclaw_oracle.INSTALL_HINT}")
     progress("verify: granular model, stress matrix of extreme states")
     stress = (stress_matrix(d_over_h=(1e-4, 1e-2, 0.1), froude=(0.0, 10.0), slopes=(0.0, 45.0), phis=(10.0, 40.0),
                             orders=(1,)) if quick else stress_matrix())
@@ -60,4 +74,4 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
                              reference_cells=1600 if quick else 3200)
     independent = independent_checks(quick, progress)
     return VerificationResults(riemann, leveque, lake, conv, lakes, thacker, dry_step, swashes, stress, gconv,
-                               independent)
+                               independent, bump, leveque_pyclaw)
