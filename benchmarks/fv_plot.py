@@ -17,7 +17,7 @@ def _line(ax, series: dict, **style):
 
 
 def plot_throughput(results: dict, path) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 6), sharey=True)
     gr = results["granular"]
     panels = ((axes[0], "wall clock", results["shallow_water"], gr["wall_clock"], "pyclaw_classic"),
               (axes[1], "CPU time", results["shallow_water_cpu_time"], gr["cpu_time_whole_solve"],
@@ -41,10 +41,11 @@ def plot_throughput(results: dict, path) -> None:
         ax.set_title(f"{title}, single thread", fontsize=10)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("Mcups (million cell updates / s)")
-    axes[1].legend(fontsize=6, ncol=2, loc="lower left")
+    handles, labels = axes[1].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, ncol=4, loc="lower center", frameon=False)
     v = results["versions"]
     fig.suptitle(f"benchmarks/fv_throughput.py: numba {v['numba']}, numpy {v['numpy']}, "
                  f"load {results['load_average_1min']:.1f}", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.2, 1, 0.95))
     save_figure(fig, path, dpi=110)
     plt.close(fig)

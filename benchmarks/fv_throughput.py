@@ -184,28 +184,43 @@ def pyclaw_mcups(cells: int, steps: int, repeats: int, order: int = 2):
 
 
 def steps_for(cells: int, quick: bool) -> int:
-    """Steps per timed run: 400 at 1e4 cells, fewer on larger grids (about 4e6 cell updates,
-    at least 20 steps); a quarter of that with --quick."""
-    steps = max(20, min(400, int(4e6 / cells)))
+    """Steps per timed run: 200 at 1e4 cells, fewer on larger grids (about 2e6 cell updates,
+    at least 10 steps, so that 1e6 cells are timed over 10 steps); a quarter of that with --quick."""
+    steps = max(10, min(200, int(2e6 / cells)))
     return max(4, steps // 4) if quick else steps
 
 
 def pyclaw_comparison(results: dict, sizes: dict, repeats: int) -> None:
-    """PyClaw at orders 1 and 2 on the same cell counts, and our schemes' ratios to it (to the
-    PyClaw run of the same order), wall clock and CPU time, in ``results``."""
-    claw = {order: {str(n): pyclaw_mcups(n, s, repeats, order) for n, s in sizes.items()} for order in (1, 2)}
-    if any(v is None for by_n in claw.values() for v in by_n.values()):
+    """PyClaw at orders 1 and 2 and our six schemes, measured alternately (one run of each in
+    turn, best of ``repeats``) so that a shared machine's load falls on both alike; our
+    schemes' ratios to the PyClaw run of the same order, wall clock and CPU time, in ``results``."""
+    if pyclaw_mcups(64, 5, 1) is None:
         results["pyclaw_classic"] = ("clawpack not importable (apt-get install gfortran, then "
                                      "pip install clawpack==5.14.0; make bench does this when gfortran exists)")
         return
+    ours = [(solver, order) for solver in SOLVERS for order in (1, 2)]
+    best = {}   # (label, n) -> [wall, cpu]
+    for n, steps in sizes.items():
+        for _ in range(repeats):
+            for order in (1, 2):
+                wall, cpu = pyclaw_mcups(n, steps, 1, order)
+                slot = best.setdefault((f"order_{order}", str(n)), [0.0, 0.0])
+                slot[:] = max(slot[0], wall), max(slot[1], cpu)
+            for solver, order in ours:
+                wall, cpu, _ = mcups(n, solver, order, steps, 1)
+                slot = best.setdefault((f"{solver}_order{order}", str(n)), [0.0, 0.0])
+                slot[:] = max(slot[0], wall), max(slot[1], cpu)
+    names = [str(n) for n in sizes]
     results["pyclaw_solver"] = PYCLAW_SOLVER
-    results["pyclaw_classic"] = {f"order_{o}": {n: round(v[0], 2) for n, v in by_n.items()} for o, by_n in claw.items()}
-    results["pyclaw_classic_cpu_time"] = {f"order_{o}": {n: round(v[1], 2) for n, v in by_n.items()}
-                                          for o, by_n in claw.items()}
-    for ours, theirs, index in (("shallow_water", "ratio_to_pyclaw_wall_clock", 0),
-                                ("shallow_water_cpu_time", "ratio_to_pyclaw_cpu_time", 1)):
-        results[theirs] = {key: {n: round(v / claw[int(key[-1])][n][index], 2) for n, v in vals.items()}
-                           for key, vals in results[ours].items()}
+    results["pyclaw_measurement"] = ("PyClaw and our schemes run alternately on the same dam break, "
+                                     f"best of {repeats}; ratios = ours / PyClaw of the same order")
+    for index, clock in ((0, "wall_clock"), (1, "cpu_time")):
+        suffix = "" if clock == "wall_clock" else "_cpu_time"
+        results[f"pyclaw_classic{suffix}"] = {f"order_{o}": {n: round(best[(f"order_{o}", n)][index], 2) for n in names}
+                                              for o in (1, 2)}
+        results[f"ratio_to_pyclaw_{clock}"] = {
+            f"{sv}_order{o}": {n: round(best[(f"{sv}_order{o}", n)][index] / best[(f"order_{o}", n)][index], 2)
+                               for n in names} for sv, o in ours}
 
 
 def main() -> None:
@@ -218,7 +233,7 @@ def main() -> None:
     if any(n < 64 for n in args.cells):
         ap.error(f"--cells {min(args.cells)} is too small; allowed: at least 64 cells")
     sizes = {n: steps_for(n, args.quick) for n in sorted(set(args.cells))}
-    repeats = 3 if not args.quick else 1
+    repeats = 2 if not args.quick else 1
     results = {"unit": "million cell-updates per second, single thread, best of repeats (wall clock)",
                "problem": "shallow-water dam break h = 1 | 0.5", "load_average_1min": os.getloadavg()[0],
                "versions": library_versions(), "steps": {str(n): s for n, s in sizes.items()},
