@@ -28,7 +28,7 @@ from dem.simulation.scene import GRAVITY, Scene
 
 FRAGMENT_DIR = Path(__file__).resolve().parents[2] / "lammps_inputs"
 RUN_MARK = "#--- run ---"
-PHASES = ("settle", "tilt", "flow", "sample")
+PHASES = ("settle", "tilt", "launch", "flow", "sample")   # launch only with run.start_slope
 
 
 class _Fragment(string.Template):
@@ -84,6 +84,11 @@ class Deck:
     def phase(self, name: str) -> Phase:
         return next(p for p in self.phases if p.name == name)
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The phases this scene runs, in order."""
+        return tuple(p.name for p in self.phases)
+
     def text(self) -> str:
         """The complete stand-alone input."""
         head, _, rest = self.setup().partition("\n")   # the note goes right under the title line
@@ -108,6 +113,15 @@ class Deck:
                 "# full length (settling may also end early on its energy criterion):\n" + lines
                 + f"#   total    {total:>12,d} steps  {total * self.timestep:9.4g} s simulated at dt = "
                   f"{self.timestep:.4g} s\n")
+
+
+def tilt_after(scene: Scene, phase: str) -> float:
+    """Gravity's tilt (radians) at the end of ``phase``: what a restart written then resumes with."""
+    if phase == "settle":
+        return 0.0
+    if phase == "tilt" and scene.run.start_slope > 0:
+        return math.radians(scene.run.start_slope)
+    return math.radians(scene.channel.slope)
 
 
 def steps_for(seconds: float, dt: float) -> int:
@@ -205,9 +219,15 @@ def build_deck(scene: Scene, *, tilt: float = 0.0, include_geometry: bool = True
                     fragment("bed_freeze", z_bed=ch.bed_thickness * d) if ch.base == "bed" else "",
                     stock_before=settle_halt[0],
                     stock_after=settle_halt[1] + _split(fragment("restart", restart_file="settle.restart"))[1])]
-    tilt_before, tilt_after = _split(fragment("tilt", slope=slope, slope_deg=ch.slope,
-                                              tilt_time=rc.tilt_time))
+    # Tilt to the slope, or first to the start slope, from which the launch phase lowers it.
+    first_deg = rc.start_slope if rc.start_slope > 0 else ch.slope
+    tilt_before, tilt_after = _split(fragment("tilt", slope=math.radians(first_deg),
+                                              slope_deg=first_deg, tilt_time=rc.tilt_time))
     phases.append(Phase("tilt", steps_for(rc.tilt_time, dt), tilt_before, tilt_after))
+    if rc.start_slope > 0:
+        phases.append(Phase("launch", steps_for(rc.start_time, dt), "",
+                            fragment("launch", start_deg=rc.start_slope, start_time=rc.start_time,
+                                     slope=slope, slope_deg=ch.slope)))
     phases.append(Phase("flow", steps_for(rc.flow_time, dt), fragment("flow", flow_time=rc.flow_time), "",
                         stock_after=_split(fragment("restart", restart_file="flow.restart"))[1]))
     sample_every = max(1, steps_for(scene.sampling.interval, dt))

@@ -18,7 +18,7 @@ VERY_DISSIPATIVE = 0.1
 def estimated_steps(scene: Scene) -> int:
     rc = scene.run
     dt = contact.timestep(scene)
-    return int((rc.settle_time + rc.tilt_time + rc.flow_time + rc.sample_time) / dt)
+    return int((rc.settle_time + rc.tilt_time + rc.start_time + rc.flow_time + rc.sample_time) / dt)
 
 
 def check(scene: Scene) -> None:

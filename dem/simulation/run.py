@@ -4,7 +4,8 @@
 the LAMMPS Python module and drives the phases in chunks of one check interval:
 
 settle   until the kinetic energy per grain is below ``run.settle_energy * m g d``
-tilt     gravity turned to the slope over ``run.tilt_time``
+tilt     gravity turned to the slope over ``run.tilt_time`` (to ``run.start_slope`` if set)
+launch   only with ``run.start_slope``: ``run.start_time`` of flow there, then the slope lowered
 flow     until ``dem.simulation.steady`` says steady or arrested, or ``run.flow_time`` passes
 sample   ``run.sample_time`` of frames every ``sampling.interval`` into particles.h5
          (only after a steady state; an unsteady run records why and samples nothing)
@@ -154,13 +155,14 @@ class _Runner:
             # Products of an earlier run in this folder must not sit beside this run's.
             for stale in ("run.json", "particles.h5"):
                 (self.out / stale).unlink(missing_ok=True)
+        names = list(self.deck.names)
         if state is None:
             self.cmd(self.deck.setup())
-            todo = list(inputs.PHASES)
+            todo = names
         else:
             deck = inputs.build_deck(s, tilt=state["tilt"], include_geometry=False)
             self.cmd(deck.init + f"read_restart {state['file']}\n" + deck.physics)
-            todo = list(inputs.PHASES)[inputs.PHASES.index(state["next"]):]
+            todo = names[names.index(state["next"]):]
             self.phases = state.get("phases", {})
             self.warnings.append(f"resumed from {state['file']} at step {self.step}")
         self.version = lammps_version(self.lmp)
@@ -176,7 +178,7 @@ class _Runner:
                 self.cmd(ph.before)
                 self._settle(ph.steps)
                 self.cmd(ph.after)
-            elif name == "tilt":
+            elif name in ("tilt", "launch"):
                 self.cmd(ph.before)
                 self._tilt(ph.steps)
                 self.cmd(ph.after)
@@ -191,10 +193,9 @@ class _Runner:
                 verdict, reason = self._judge_balance(verdict, reason)
             self.phases[name] = {"steps": self.step - step0, "time": self._now() - t0,
                                  "wall_time": time.perf_counter() - w0}
-            if name in ("settle", "tilt"):
-                next_phase = inputs.PHASES[inputs.PHASES.index(name) + 1]
-                tilt = 0.0 if name == "settle" else math.radians(s.channel.slope)
-                self._write_restart(restart_dir, next_phase, tilt)
+            if name in ("settle", "tilt", "launch"):
+                next_phase = names[names.index(name) + 1]
+                self._write_restart(restart_dir, next_phase, inputs.tilt_after(s, name))
             # Sample only a steady flow, unless asked to sample regardless (never a broken run).
             if name == "flow" and verdict != "steady" and not (
                     rc.sample_unsteady and verdict in ("not_steady", "accelerating", "decelerating", "arrested")):

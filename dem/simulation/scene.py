@@ -155,6 +155,10 @@ class RunControl:
     restart_interval: float = 0.25     # s between restart files
     max_steps: int = 50_000_000        # refuse scenes that would need more steps than this
     sample_unsteady: bool = False      # sample even when the steady test failed (run.json says so)
+    # Start from a flowing state (docs/dem-runs.md, "Start protocol"): tilt to start_slope,
+    # flow there for start_time, then lower the slope to channel.slope. 0 = start from rest.
+    start_slope: float = 0.0           # deg, steeper than channel.slope; 0 = off
+    start_time: float = 0.0            # s at start_slope
 
     def __post_init__(self) -> None:
         _check(isinstance(self.seed, int) and 1 <= self.seed < 2 ** 31, "run.seed", self.seed,
@@ -184,6 +188,11 @@ class RunControl:
                self.max_steps, "a positive integer")
         _check(isinstance(self.sample_unsteady, bool), "run.sample_unsteady", self.sample_unsteady,
                "true or false")
+        _check(0.0 <= self.start_slope < 90.0, "run.start_slope", self.start_slope,
+               "0 (start from rest) or a slope in degrees below 90")
+        _check(self.start_time >= 0.0, "run.start_time", self.start_time, ">= 0 s")
+        _check((self.start_slope > 0) == (self.start_time > 0), "run.start_time", self.start_time,
+               "> 0 s together with run.start_slope > 0, and 0 without it")
 
 
 @dataclass(frozen=True)
@@ -196,8 +205,10 @@ class Sampling:
         _check(isinstance(self.stress, bool), "sampling.stress", self.stress, "true or false")
 
 
+_OFF_BY_DEFAULT = {"run": ("start_slope", "start_time")}   # see Scene.to_dict
 _SECTIONS = {"particles": Particles, "walls": Walls, "channel": Channel,
              "run": RunControl, "sampling": Sampling}
+_DEFAULTS = {key: dataclasses.asdict(klass()) for key, klass in _SECTIONS.items()}
 
 
 @dataclass(frozen=True)
@@ -224,6 +235,10 @@ class Scene:
             _check(room >= self.n_insert, "channel.box_height", self.channel.box_height,
                    f"a box that holds the {self.n_insert} grains (this one holds {room} without "
                    "overlaps); raise box_height or lower fill_height")
+        if self.run.start_slope > 0:
+            _check(self.run.start_slope > self.channel.slope, "run.start_slope", self.run.start_slope,
+                   f"steeper than channel.slope ({self.channel.slope:g} deg): the flow starts "
+                   "there and the slope is then lowered")
         dt = self.run.timestep
         if dt > 0:
             from dem.simulation.contact import hertz_contact_time  # local: contact imports nothing from here
@@ -301,7 +316,14 @@ class Scene:
 
     # -- serialisation ----------------------------------------------------------
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        data = dataclasses.asdict(self)
+        # Options added after campaigns were run are left out while they are off, so a scene
+        # that does not use them keeps its id (and its finished jobs) across versions.
+        for section, names in _OFF_BY_DEFAULT.items():
+            for name in names:
+                if data[section][name] == _DEFAULTS[section][name]:
+                    del data[section][name]
+        return data
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))

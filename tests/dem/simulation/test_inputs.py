@@ -109,13 +109,50 @@ def test_timestep_is_fraction_of_contact_time():
 def test_phases_in_order_with_run_lengths():
     s = scene()
     text = render(s)
-    order = [text.index(f"phase: {p}") for p in inputs.PHASES]
+    assert "phase: launch" not in text          # a scene that starts from rest has no launch
+    order = [text.index(f"phase: {p}") for p in inputs.PHASES if p != "launch"]
     assert order == sorted(order)
     runs = [int(n) for n in re.findall(r"^run\s+(\d+)$", text, re.M)]
     dt = inputs.build_deck(s).timestep
     expected = [inputs.steps_for(t, dt) for t in (s.run.settle_time, s.run.tilt_time,
                                                    s.run.flow_time, s.run.sample_time)]
     assert runs == expected
+
+
+def test_start_from_flowing_state_tilts_beyond_then_lowers_the_slope():
+    """run.start_slope: tilt to 26 deg, flow there 0.2 s, then gravity at the 22 deg slope."""
+    import dataclasses
+    import math
+    s = scene()
+    s = dataclasses.replace(s, channel=dataclasses.replace(s.channel, slope=22.0),
+                            run=dataclasses.replace(s.run, start_slope=26.0, start_time=0.2))
+    deck = inputs.build_deck(s)
+    assert deck.names == ("settle", "tilt", "launch", "flow", "sample")
+    text = deck.text()
+    tilt = text[text.index("phase: tilt"):text.index("phase: launch")]
+    launch = text[text.index("phase: launch"):text.index("phase: flow")]
+    ramp = float(re.search(r"ramp\(0\.0,(\S+)\)", tilt).group(1))
+    assert ramp == pytest.approx(math.radians(26.0), rel=1e-9)
+    assert int(re.search(r"^run\s+(\d+)$", launch, re.M).group(1)) == inputs.steps_for(0.2, deck.timestep)
+    lowered = float(re.search(r"^variable\s+tilt equal (\S+)$", launch, re.M).group(1))
+    assert lowered == pytest.approx(math.radians(22.0), rel=1e-9)
+    assert inputs.tilt_after(s, "tilt") == pytest.approx(math.radians(26.0))
+    assert inputs.tilt_after(s, "launch") == pytest.approx(math.radians(22.0))
+
+
+def test_start_protocol_off_keeps_the_scene_id_and_bad_values_are_refused():
+    import dataclasses
+    from dem.simulation.scene import SceneError
+    s = scene()
+    assert "start_slope" not in s.to_dict()["run"]     # off: not in the id (old jobs keep theirs)
+    on = dataclasses.replace(s, run=dataclasses.replace(s.run, start_slope=s.channel.slope + 4,
+                                                        start_time=0.1))
+    assert on.to_dict()["run"]["start_slope"] == s.channel.slope + 4 and on.id != s.id
+    with pytest.raises(SceneError, match="run.start_slope"):
+        dataclasses.replace(s, run=dataclasses.replace(s.run, start_slope=s.channel.slope - 1,
+                                                       start_time=0.1))
+    with pytest.raises(SceneError, match="run.start_time"):
+        dataclasses.replace(s.run, start_slope=30.0, start_time=0.0)
 
 
 def test_cli_input_prints_the_input(tmp_path, capsys):
