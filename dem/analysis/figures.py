@@ -109,12 +109,17 @@ def write_figures(fm: FieldMap, co: Coefficients, out_dir) -> list[Path]:
                 ax.plot(cgrid, f0_model(cgrid, pm["m"]["value"], pm["gamma"]["value"], pm["c_star"]["value"]),
                         "-", label=f"fit m={pm['m']['value']:.3g}, gamma={pm['gamma']['value']:.3g}")
             elif fit:
-                ax.plot([], [], " ", label=f"{key.replace('fo_', 'f_o,')}: not fitted ({fit.get('reason')})")
+                # the reason is in coefficients.json; here only whether the model's range was left
+                why = ("data outside 0 < f_o < 1" if fit.get("points_out_of_range")
+                       else "see coefficients.json")
+                ax.plot([], [], " ", label=f"{key.replace('fo_', 'f_o,')}: not fitted ({why})")
+        ax.axhspan(0.0, 1.0, color="0.92", zorder=0, label="the model's range")
         ax.set_title(f"f_o with stresses from the {'DEM stress tensor' if rh.get('stress_source') == 'dem' else 'weight'}")
         ax.set_xlabel("c")
         ax.set_ylabel("f_o")
-        ax.set_ylim(-0.1, 1.3)
-        ax.legend()
+        top = float(np.nanmax(np.append(np.asarray(p["fo_tau"], float), np.asarray(p["fo_p"], float))))
+        ax.set_ylim(-0.1, max(1.3, 1.1 * top))   # every point visible, also those the model cannot reach
+        ax.legend(fontsize=8)
         written.append(_save(fig, out / "f0.png"))
         if "mu" in p:
             fig, ax = plt.subplots(figsize=(6, 4))

@@ -229,12 +229,31 @@ def fit_f0(c, fo, sigma=None, *, c_star=0.64, fit_c_star=False):
     sig = None if sigma is None else np.asarray(sigma, float)
     if fit_c_star:
         cmax = float(np.nanmax(c)) if c.size else 0.5
-        return _fit(c, fo, sig, lambda x, m, g, cs: f0_model(x, m, g, cs), [2.0, 0.01, max(c_star, cmax + 0.01)],
-                    ([0.01, 1e-10, cmax + 1e-4], [20.0, 1e3, 0.7405]), ["m", "gamma", "c_star"])
+        res = _fit(c, fo, sig, lambda x, m, g, cs: f0_model(x, m, g, cs), [2.0, 0.01, max(c_star, cmax + 0.01)],
+                   ([0.01, 1e-10, cmax + 1e-4], [20.0, 1e3, 0.7405]), ["m", "gamma", "c_star"])
+        return _say_why_out_of_range(res, c, fo, sig)
     res = _fit(c, fo, sig, lambda x, m, g: f0_model(x, m, g, c_star), [2.0, 0.01],
                ([0.01, 1e-10], [20.0, 1e3]), ["m", "gamma"])
     if res.get("converged"):
         res["parameters"]["c_star"] = {"value": c_star, "stderr": 0.0}
+    return _say_why_out_of_range(res, c, fo, sig)
+
+
+def _say_why_out_of_range(res: dict, c, fo, sig) -> dict:
+    """A failed fit whose data leave the model's range 0 < f_o < 1 (beyond two standard errors)
+    says so: the model cannot represent them, whatever the optimiser reports."""
+    if res.get("converged"):
+        return res
+    se = np.zeros_like(fo) if sig is None else np.nan_to_num(sig)
+    out = np.isfinite(fo) & ((fo - 2 * se > 1.0) | (fo + 2 * se <= 0.0))
+    n = int(np.isfinite(fo).sum())
+    if out.any():
+        k = int(np.nanargmax(np.where(out, np.abs(fo - 0.5), -np.inf)))
+        res = dict(res, reason=(
+            f"{res.get('reason', 'not fitted')}; f_o lies outside the model's range (0, 1) at "
+            f"{int(out.sum())} of {n} points (f_o = {fo[k]:.3g} at c = {c[k]:.3f}): the kinetic-theory "
+            "stress exceeds the DEM's total there, which f_o = (C* - c)^m / (gamma + (C* - c)^m) "
+            "cannot represent"), points_out_of_range=int(out.sum()))
     return res
 
 

@@ -111,6 +111,15 @@ def fit_wall_layer(x_edges, values, stderr, width: float, d: float, tolerance: f
     else:
         L, L_se = 0.0, 0.0
     out["L"], out["L_stderr"] = float(L), L_se
+    # A layer as long as the half-width, or one the data do not determine, is no wall layer:
+    # the profile is curved across the whole width (a parabola fits with l of the order of W).
+    if length > 0.5 * width:
+        out["reason"] = (f"the fitted layer length l = {length / d:.3g} d exceeds half the width "
+                         f"({0.5 * width / d:.3g} d): the profile is curved across the whole width")
+        return out
+    if l_se > length:
+        out["reason"] = f"the layer length is not determined by the data (l = {length / d:.3g} +- {l_se / d:.2g} d)"
+        return out
     band = width - 2 * L
     out["plateau_width"] = float(band)
     if band - 2 * (2 * L_se) < min_plateau * d:

@@ -51,6 +51,8 @@ def test_fit_reports_non_convergence():
     assert not res["converged"] and "too few points" in res["reason"]
     res = fit_f0(np.linspace(0.3, 0.6, 10), np.full(10, 5.0))  # f0 cannot exceed 1
     assert not res["converged"] and "reason" in res and "parameters" not in res
+    assert "outside the model's range (0, 1) at 10 of 10 points" in res["reason"]
+    assert res["points_out_of_range"] == 10
 
 
 def test_fit_mu_I():
