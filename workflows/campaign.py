@@ -40,6 +40,8 @@ import dataclasses
 import itertools
 import json
 import math
+import os
+import socket
 import sys
 import time
 import tomllib
@@ -277,7 +279,9 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
         ex, close = make_executor(executor, workers, address=address)
         broken = []
         try:
-            futures = {ex.submit(run_job, str(job), campaign.ranks, campaign.analysis, campaign.max_wall_time): job
+            driver = (socket.gethostname(), os.getpid())   # queued jobs do not start once it is gone
+            futures = {ex.submit(run_job, str(job), campaign.ranks, campaign.analysis, campaign.max_wall_time,
+                                 driver): job
                        for job in todo}
             pending, last = set(futures), 0.0
             while pending:

@@ -39,13 +39,33 @@ def job_state(job_dir: Path) -> dict:
         return {"status": "pending"}
 
 
-def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall_time: float | None = None) -> dict:
+def driver_alive(driver: tuple[str, int] | None) -> bool:
+    """Whether the campaign driver (host, pid) that submitted a job still runs. A local pool's
+    workers outlive a killed driver and would go on starting the jobs queued to them; a driver
+    on another host (a dask cluster) cannot be checked from here and counts as alive."""
+    if driver is None or driver[0] != socket.gethostname():
+        return True
+    try:
+        os.kill(int(driver[1]), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall_time: float | None = None,
+            driver: tuple[str, int] | None = None) -> dict:
     """Run one job to its products (in a worker process). Never raises for a failing job: the
     failure is recorded in job.json and returned. A job another driver holds is left alone
-    (``{"status": "claimed"}``)."""
+    (``{"status": "claimed"}``); so is a job whose driver (host, pid) is gone by the time a
+    worker takes it (``{"status": "pending"}``: stopping the driver stops the campaign)."""
     job = Path(job_dir).resolve()
     analysis = dict(analysis or {})
     key = analysis_key(analysis)
+    if not driver_alive(driver):
+        return {"status": "pending", "job": job.name,
+                "reason": f"not started: its driver (pid {driver[1]}) has stopped"}
     if claim(job) is None:
         held = read_claim(job) or {}
         return {"status": "claimed", "job": job.name,

@@ -117,3 +117,30 @@ def test_max_wall_time_fails_the_job_and_the_exit_status_says_so(campaign_file, 
     assert job_state(job)["status"] == "failed"
     assert main(["campaign", "status", str(out)]) == 0
     assert "exceeded run.max_wall_time" in capsys.readouterr().out
+
+
+def test_a_killed_driver_starts_no_more_jobs(campaign_file, tmp_path):
+    # `granflow campaign run` in its own process, one worker, three jobs; the driver is killed
+    # while the first job runs. Its pool's worker outlives it and holds the next job already
+    # queued: that job must not start (the in-flight one may finish: it is not lost).
+    import sys
+    path = campaign_file('"channel.slope" = [27.0, 29.0, 31.0]')
+    out = tmp_path / "out"
+    jobs = [out / "jobs" / s.id for s in Campaign.from_toml(path).scenes()]
+    driver = subprocess.Popen([sys.executable, "-m", "workflows.cli", "campaign", "run", str(path),
+                               "--out", str(out), "--workers", "1"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait(lambda: (read_claim(jobs[0]) or {}).get("worker_pid"), what="the first job running")
+        driver.kill()
+        driver.wait()
+        _wait(lambda: job_state(jobs[0])["status"] != "pending" or not (jobs[0] / "claim.json").exists(),
+              what="the first job over")
+        time.sleep(3.0)                       # time for a surviving pool worker to take a queued job
+        assert _attempts(jobs[1]) == 0 and _attempts(jobs[2]) == 0
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    # and the campaign resumes from where it stopped
+    assert main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    assert all(job_state(j)["status"] == "done" for j in jobs)
