@@ -208,7 +208,7 @@ class CampaignRun:
     skipped: list         # already finished before this call
     wall_time: float
     results: Path | None = None
-    elsewhere: list = field(default_factory=list)   # claimed by another driver while this one ran
+    elsewhere: list = field(default_factory=list)   # claimed by another driver, or stopped, while this one ran
 
 
 def prepare(campaign: Campaign, out: Path) -> list[Path]:
@@ -312,15 +312,15 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
     run = CampaignRun(out=out, jobs=[d.name for d in dirs], done=done, failed=failed, skipped=skipped,
                       wall_time=time.time() - t0, results=results, elsewhere=elsewhere)
     log(f"campaign {campaign.name}: {len(done)} done, {len(failed)} failed, {len(skipped)} skipped"
-        + (f", {len(elsewhere)} running under another driver" if elsewhere else "")
+        + (f", {len(elsewhere)} not finished here (another driver, or stopped)" if elsewhere else "")
         + f" in {run.wall_time:.0f} s; results in {results}")
     return run
 
 
 def _record(job, state, done, failed, elsewhere, durations, log, t0) -> None:
-    if state["status"] == "claimed":
+    if state["status"] in ("claimed", "pending"):     # held by another driver, or stopped: not finished here
         elsewhere.append(job.name)
-        log(f"  job {job.name} skipped: {state['reason']}")
+        log(f"  job {job.name} {'skipped' if state['status'] == 'claimed' else 'not finished'}: {state['reason']}")
         return
     durations.append(state.get("wall_time") or (time.time() - t0))
     if state["status"] == "done":

@@ -21,6 +21,9 @@ from granflow_io import write_text
 from workflows.job_lock import HEARTBEAT, claim, heartbeat, read_claim, release
 
 ROOT = Path(__file__).resolve().parents[1]
+# Signals with which people stop a job: it stays pending. SIGKILL (the out-of-memory killer,
+# a hung job) and crashes (SIGSEGV, ...) fail it.
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
 
 
 def analysis_key(options: dict) -> str:
@@ -98,8 +101,13 @@ def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall
                         break
                     heartbeat(job, worker_pid=proc.pid)
         state = job_state(job)
-        if timed_out or proc.returncode != 0 or state.get("analysis_key") != key:
-            rc = proc.returncode
+        rc = proc.returncode
+        if not timed_out and rc is not None and -rc in STOP_SIGNALS and state["status"] == "pending":
+            # stopped by its operator (kill, Ctrl-C): not a failure; the next run resumes it
+            # from its restart files
+            return {"status": "pending", "job": job.name,
+                    "reason": f"stopped by signal {signal.Signals(-rc).name}: resumes on the next run"}
+        if timed_out or rc != 0 or state.get("analysis_key") != key:
             if timed_out:
                 reason = f"exceeded run.max_wall_time = {max_wall_time:g} s (killed after {time.time() - t0:.0f} s)"
             elif rc is not None and rc < 0:

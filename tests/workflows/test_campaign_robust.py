@@ -144,3 +144,25 @@ def test_a_killed_driver_starts_no_more_jobs(campaign_file, tmp_path):
     # and the campaign resumes from where it stopped
     assert main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 0
     assert all(job_state(j)["status"] == "done" for j in jobs)
+
+
+def test_a_job_stopped_with_sigterm_stays_pending_and_resumes(campaign_file, tmp_path):
+    # kill -TERM on a job's process is an operator's stop, not a failure (SIGKILL is one:
+    # test_killed_job_process_fails_alone...): the job stays pending and the next run finishes it.
+    path = campaign_file('"channel.slope" = [28.0]')
+    out = tmp_path / "out"
+    job = out / "jobs" / Campaign.from_toml(path).scenes()[0].id
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(run=run_campaign(Campaign.from_toml(path), out, workers=1,
+                                                                         log=lambda m: None)))
+    thread.start()
+    try:
+        _wait(lambda: (read_claim(job) or {}).get("worker_pid"), what="the job running")
+        time.sleep(1.0)
+        os.kill(read_claim(job)["worker_pid"], signal.SIGTERM)
+    finally:
+        thread.join(timeout=300)
+    assert box["run"].failed == {} and box["run"].elsewhere == [job.name]
+    assert job_state(job)["status"] == "pending" and not (job / "job.json").exists()
+    run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
+    assert run.done == [job.name] and job_state(job)["status"] == "done"
