@@ -21,6 +21,9 @@ from granflow_io import write_text
 from workflows.job_lock import HEARTBEAT, claim, heartbeat, read_claim, release
 
 ROOT = Path(__file__).resolve().parents[1]
+# Signals with which people stop a job: it stays pending. SIGKILL (the out-of-memory killer,
+# a hung job) and crashes (SIGSEGV, ...) fail it.
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
 
 
 def analysis_key(options: dict) -> str:
@@ -39,13 +42,33 @@ def job_state(job_dir: Path) -> dict:
         return {"status": "pending"}
 
 
-def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall_time: float | None = None) -> dict:
+def driver_alive(driver: tuple[str, int] | None) -> bool:
+    """Whether the campaign driver (host, pid) that submitted a job still runs. A local pool's
+    workers outlive a killed driver and would go on starting the jobs queued to them; a driver
+    on another host (a dask cluster) cannot be checked from here and counts as alive."""
+    if driver is None or driver[0] != socket.gethostname():
+        return True
+    try:
+        os.kill(int(driver[1]), 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall_time: float | None = None,
+            driver: tuple[str, int] | None = None) -> dict:
     """Run one job to its products (in a worker process). Never raises for a failing job: the
     failure is recorded in job.json and returned. A job another driver holds is left alone
-    (``{"status": "claimed"}``)."""
+    (``{"status": "claimed"}``); so is a job whose driver (host, pid) is gone by the time a
+    worker takes it (``{"status": "pending"}``: stopping the driver stops the campaign)."""
     job = Path(job_dir).resolve()
     analysis = dict(analysis or {})
     key = analysis_key(analysis)
+    if not driver_alive(driver):
+        return {"status": "pending", "job": job.name,
+                "reason": f"not started: its driver (pid {driver[1]}) has stopped"}
     if claim(job) is None:
         held = read_claim(job) or {}
         return {"status": "claimed", "job": job.name,
@@ -78,8 +101,13 @@ def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall
                         break
                     heartbeat(job, worker_pid=proc.pid)
         state = job_state(job)
-        if timed_out or proc.returncode != 0 or state.get("analysis_key") != key:
-            rc = proc.returncode
+        rc = proc.returncode
+        if not timed_out and rc is not None and -rc in STOP_SIGNALS and state["status"] == "pending":
+            # stopped by its operator (kill, Ctrl-C): not a failure; the next run resumes it
+            # from its restart files
+            return {"status": "pending", "job": job.name,
+                    "reason": f"stopped by signal {signal.Signals(-rc).name}: resumes on the next run"}
+        if timed_out or rc != 0 or state.get("analysis_key") != key:
             if timed_out:
                 reason = f"exceeded run.max_wall_time = {max_wall_time:g} s (killed after {time.time() - t0:.0f} s)"
             elif rc is not None and rc < 0:

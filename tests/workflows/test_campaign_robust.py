@@ -117,3 +117,52 @@ def test_max_wall_time_fails_the_job_and_the_exit_status_says_so(campaign_file, 
     assert job_state(job)["status"] == "failed"
     assert main(["campaign", "status", str(out)]) == 0
     assert "exceeded run.max_wall_time" in capsys.readouterr().out
+
+
+def test_a_killed_driver_starts_no_more_jobs(campaign_file, tmp_path):
+    # `granflow campaign run` in its own process, one worker, three jobs; the driver is killed
+    # while the first job runs. Its pool's worker outlives it and holds the next job already
+    # queued: that job must not start (the in-flight one may finish: it is not lost).
+    import sys
+    path = campaign_file('"channel.slope" = [27.0, 29.0, 31.0]')
+    out = tmp_path / "out"
+    jobs = [out / "jobs" / s.id for s in Campaign.from_toml(path).scenes()]
+    driver = subprocess.Popen([sys.executable, "-m", "workflows.cli", "campaign", "run", str(path),
+                               "--out", str(out), "--workers", "1"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait(lambda: (read_claim(jobs[0]) or {}).get("worker_pid"), what="the first job running")
+        driver.kill()
+        driver.wait()
+        _wait(lambda: job_state(jobs[0])["status"] != "pending" or not (jobs[0] / "claim.json").exists(),
+              what="the first job over")
+        time.sleep(3.0)                       # time for a surviving pool worker to take a queued job
+        assert _attempts(jobs[1]) == 0 and _attempts(jobs[2]) == 0
+    finally:
+        if driver.poll() is None:
+            driver.kill()
+    # and the campaign resumes from where it stopped
+    assert main(["campaign", "run", str(path), "--out", str(out), "--workers", "1"]) == 0
+    assert all(job_state(j)["status"] == "done" for j in jobs)
+
+
+def test_a_job_stopped_with_sigterm_stays_pending_and_resumes(campaign_file, tmp_path):
+    # kill -TERM on a job's process is an operator's stop, not a failure (SIGKILL is one:
+    # test_killed_job_process_fails_alone...): the job stays pending and the next run finishes it.
+    path = campaign_file('"channel.slope" = [28.0]')
+    out = tmp_path / "out"
+    job = out / "jobs" / Campaign.from_toml(path).scenes()[0].id
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(run=run_campaign(Campaign.from_toml(path), out, workers=1,
+                                                                         log=lambda m: None)))
+    thread.start()
+    try:
+        _wait(lambda: (read_claim(job) or {}).get("worker_pid"), what="the job running")
+        time.sleep(1.0)
+        os.kill(read_claim(job)["worker_pid"], signal.SIGTERM)
+    finally:
+        thread.join(timeout=300)
+    assert box["run"].failed == {} and box["run"].elsewhere == [job.name]
+    assert job_state(job)["status"] == "pending" and not (job / "job.json").exists()
+    run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
+    assert run.done == [job.name] and job_state(job)["status"] == "done"
