@@ -20,6 +20,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from continuum.errors import CaseError
+from continuum.cases.geometry import Profile, cell_geometry
 from continuum.cases.initial import INITIAL_KINDS
 from continuum.models.registry import ModelSpec, get_model
 from continuum.core.reconstruction import LIMITERS
@@ -28,7 +29,8 @@ from continuum.core.scheme import INFLOW, INFLOW_LINEAR, PERIODIC, PRECISIONS, T
 
 BOUNDARY_KINDS = {"transmissive": TRANSMISSIVE, "wall": WALL, "periodic": PERIODIC, "inflow": INFLOW}
 
-_TOP_KEYS = {"model", "name", "grid", "initial", "numerics", "boundary", "run", "parameters", "closure"}
+_TOP_KEYS = {"model", "name", "grid", "initial", "numerics", "boundary", "run", "parameters", "closure",
+             "geometry"}
 _SECTION_KEYS = {
     "grid": {"x_min", "x_max", "cells"},
     "numerics": {"solver", "order", "cfl", "cfl_max", "limiter", "precision"},
@@ -170,6 +172,8 @@ class Case:
     source: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
     # granular model: the inline [closure] table, or {"file": "closure.json"}; empty = defaults
     closure_table: Mapping[str, Any] = field(default_factory=dict)
+    # [geometry]: fields of the model's spec.geometry as numbers or (x, value) tables
+    geometry_table: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
         spec = self.spec
@@ -191,9 +195,9 @@ class Case:
                 raise _unknown("parameters.", key, spec.defaults)
         if self.closure_table and not spec.uses_closure:
             raise CaseError(f"[closure] is only used by models with a closure, not by {spec.name}")
-        if spec.uses_closure:
-            from continuum.models.registry import _gr_check_params
-            _gr_check_params(self.parameter_values)
+        if spec.check_params is not None:
+            spec.check_params(self.parameter_values)
+        self._check_geometry()
         kinds = INITIAL_KINDS.get(self.model, {})
         if self.initial.get("kind") not in kinds:
             raise CaseError(
@@ -216,7 +220,8 @@ class Case:
         inner_x = self.grid.x_min + 0.5 * dx if side == "left" else self.grid.x_max - 0.5 * dx
         values = self.parameter_values
         p = self.spec.param_vector(values)
-        prim = INITIAL_KINDS[self.model][self.initial["kind"]](np.array([ghost_x, inner_x]), self.initial, values)
+        xs = np.array([ghost_x, inner_x])
+        prim = INITIAL_KINDS[self.model][self.initial["kind"]](xs, self.initial, self._values_at(xs))
         q, q_inner = self.spec.to_conserved(prim, p)
         q3 = bc.discharge if bc.discharge is not None else Sinusoid(float(q[2]))
         if math.isnan(q3.mean):
@@ -227,10 +232,40 @@ class Case:
                                    reference_inner=tuple(float(v) for v in q_inner),
                                    reference_ghost=(float(q[0]), float(q[1]), float(q[2])))
 
+    def _check_geometry(self) -> None:
+        allowed = self.spec.geometry or {}
+        for key in self.geometry_table:
+            if key not in allowed:
+                raise _unknown("geometry.", key, allowed)
+        for key in self.geometry_table:
+            if key in self.parameters:
+                raise CaseError(f"geometry.{key} and parameters.{key} are both given; give the table in "
+                                f"[geometry] only (parameters.{key} = <number> is the constant shorthand)")
+        object.__setattr__(self, "_profiles", {
+            key: Profile.parse(spec, f"geometry.{key}", self.grid.x_min, self.grid.x_max, positive=key == "width")
+            for key, spec in self.geometry_table.items()})
+
     # -- derived values ----------------------------------------------------
     @property
     def spec(self) -> ModelSpec:
         return get_model(self.model)
+
+    def cell_geometry(self, ng: int) -> np.ndarray:
+        """(cells + 2 ng, 2) geometry rows (the model's fields in spec.geometry order: cell means
+        of the case's tables, the constant parameter or the field's default), ghosts included."""
+        names = list(self.spec.geometry or {})
+        values = self.parameter_values
+        defaults = [values.get(k, (self.spec.geometry or {})[k]) for k in names]
+        return cell_geometry([self._profiles.get(k) for k in names], defaults, self.grid.x_min, self.grid.dx,
+                             self.grid.cells, ng, self.left.kind, self.right.kind)
+
+    def _values_at(self, x: np.ndarray) -> dict:
+        """The parameter values with each geometry table as its point values at x (the initial
+        states' checks: material above the rigid base)."""
+        values = self.parameter_values
+        for key, prof in self._profiles.items():
+            values[key] = prof.at(x)
+        return values
 
     @property
     def closure(self):
@@ -279,7 +314,7 @@ class Case:
 
     def initial_primitive(self) -> dict:
         fn = INITIAL_KINDS[self.model][self.initial["kind"]]
-        return fn(self.grid.centres, self.initial, self.parameter_values)
+        return fn(self.grid.centres, self.initial, self._values_at(self.grid.centres))
 
     def to_dict(self) -> dict:
         out = dict(self.source) if self.source else {"model": self.model, "name": self.name}
@@ -352,7 +387,14 @@ class Case:
             name=str(data.get("name", "case")),
             source=json.loads(json.dumps(data, default=str)),
             closure_table=_closure_table(data.get("closure", {})),
+            geometry_table=_geometry_table(data.get("geometry", {})),
         )
+
+
+def _geometry_table(value: Any) -> dict:
+    if not isinstance(value, Mapping):
+        raise CaseError(f"geometry = {value!r} must be a table of fields (numbers or [[x, value], ...] lists)")
+    return dict(value)
 
 
 def _closure_table(value: Any) -> dict:

@@ -164,12 +164,17 @@ def _gr_finish(x, h, u, zb, c, params, where: str) -> dict:
     h_max = params["max_flow_depth"]
     if np.any(moving & (h > h_max)):
         raise CaseError(f"{where}.h = {float(h[moving].max())!r} m exceeds parameters.max_flow_depth = {h_max} m")
-    z_rigid = params.get("rigid_base", -1e30)
+    # the rigid base: a number or its point values at x (a [geometry] table)
+    z_rigid = np.asarray(params.get("rigid_base", -1e30), dtype=np.float64) * np.ones_like(x)
     eta = h + zb
-    if np.any(eta < z_rigid) or np.any(moving & (zb < z_rigid - 1e-12 * max(1.0, abs(z_rigid)))):
-        low = float(eta.min()) if np.any(eta < z_rigid) else float(zb[moving].min())
-        name = "free surface" if np.any(eta < z_rigid) else "bed under a moving layer"
-        raise CaseError(f"{where}: the {name} at {low!r} m lies below parameters.rigid_base = {z_rigid} m; "
+    tol = 1e-12 * np.maximum(1.0, np.abs(z_rigid))
+    below = (eta < z_rigid) | (moving & (zb < z_rigid - tol))
+    if np.any(below):
+        k = int(np.argmax(below))
+        name = "free surface" if eta[k] < z_rigid[k] else "bed under a moving layer"
+        low = float(eta[k]) if eta[k] < z_rigid[k] else float(zb[k])
+        raise CaseError(f"{where}: the {name} at {low!r} m lies below the rigid base z_rigid = {float(z_rigid[k])} m "
+                        f"at x = {float(x[k]):.6g} m (parameters.rigid_base or geometry.rigid_base); "
                         "allowed: material above the rigid base only")
     return {"h": h, "U": u, "z_b": zb, "C": c}
 

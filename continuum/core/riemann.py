@@ -152,32 +152,44 @@ def _solve(solver, model, ql, qr, fl, fr, p):
 
 
 @nb.njit(cache=True)
-def fluctuations_fluxes(solver, model, ql, qr, fl, fr, p):
-    """(D-, D+, signal speed) for the interface (ql, qr) whose fluxes fl, fr are known.
+def fluctuations_fluxes(solver, model, ql, qr, fl, fr, pl, pr):
+    """(D-, D+, signal speed) for the interface (ql, qr) whose fluxes fl, fr are known; pl, pr
+    are the two cells' parameter tuples (their geometry: width, model field).
 
-    Where the model reconstructs the interface (shallow water at a bed step: the
-    hydrostatic reconstruction, see ``shallow_water.hydrostatic_states``) the solver
-    works on the reconstructed states ql*, qr* and each side gets back the difference
-    between its own flux and that of its reconstructed state, plus the bed's thrust:
+    Where the model reconstructs the interface (``model_table.hydrostatic_states``: shallow
+    water at a bed or width step, the granular model at a rigid-base or width step) the
+    solver works on the reconstructed states ql*, qr* on one geometry p* (width B*), and each
+    side gets back the difference between its own flux and that of its reconstructed state,
+    plus the geometry's thrust T (per unit length of channel), in its own cell's units (per
+    unit width, B_l and B_r):
 
-        D- = D-(ql*, qr*) + F(ql*) - F(ql) + T_l,   D+ = D+(ql*, qr*) + F(qr) - F(qr*) - T_r,
+        D- = (B* (D-(ql*, qr*) + F(ql*)) - B_l F(ql) + T_l) / B_l
+        D+ = (B_r F(qr) - B* (F(qr*) - D+(ql*, qr*)) - T_r) / B_r,
 
-    i.e. the flux form F_{i+1/2}^{L,R} = F(ql*, qr*) + T_{l,r} of Audusse et al. (2004).
-    The conservative components keep one flux per face; D- + D+ is then the
-    reconstruction's bed term, not the straight-path integral.
+    i.e. the flux form B F_{i+1/2}^{L,R} = B* F(ql*, qr*) + T_{l,r} of Audusse et al. (2004)
+    with the width of a quasi-1D channel. The conservative components keep one flux B* F per
+    face; D- + D+ is then the reconstruction's geometry term, not the straight-path integral.
+    With equal geometry and beds nothing changes (and no extra work is done).
     """
-    changed, qls, qrs, tl, tr = mt.hydrostatic_states(model, ql, qr, p)
+    changed, qls, qrs, ps, tl, tr = mt.hydrostatic_states(model, ql, qr, pl, pr)
     if not changed:
-        return _solve(solver, model, ql, qr, fl, fr, p)
-    fls = mt.flux(model, qls, p)
-    frs = mt.flux(model, qrs, p)
-    dm, dp, s = _solve(solver, model, qls, qrs, fls, frs, p)
-    dm = (dm[0] + fls[0] - fl[0] + tl[0], dm[1] + fls[1] - fl[1] + tl[1], dm[2] + fls[2] - fl[2] + tl[2])
-    dp = (dp[0] + fr[0] - frs[0] - tr[0], dp[1] + fr[1] - frs[1] - tr[1], dp[2] + fr[2] - frs[2] - tr[2])
+        return _solve(solver, model, ql, qr, fl, fr, pl)
+    fls = mt.flux(model, qls, ps)
+    frs = mt.flux(model, qrs, ps)
+    dm, dp, s = _solve(solver, model, qls, qrs, fls, frs, ps)
+    bs = ps[mt.P_WIDTH]
+    bl = pl[mt.P_WIDTH]
+    br = pr[mt.P_WIDTH]
+    dm = ((bs * (dm[0] + fls[0]) - bl * fl[0] + tl[0]) / bl,
+          (bs * (dm[1] + fls[1]) - bl * fl[1] + tl[1]) / bl,
+          (bs * (dm[2] + fls[2]) - bl * fl[2] + tl[2]) / bl)
+    dp = ((br * fr[0] - bs * (frs[0] - dp[0]) - tr[0]) / br,
+          (br * fr[1] - bs * (frs[1] - dp[1]) - tr[1]) / br,
+          (br * fr[2] - bs * (frs[2] - dp[2]) - tr[2]) / br)
     return dm, dp, s
 
 
 @nb.njit(cache=True)
 def fluctuations(solver, model, ql, qr, p):
-    """(D-, D+, signal speed) for the interface (ql, qr) with the solver of that id."""
-    return fluctuations_fluxes(solver, model, ql, qr, mt.flux(model, ql, p), mt.flux(model, qr, p), p)
+    """(D-, D+, signal speed) for the interface (ql, qr) of two cells of the same geometry p."""
+    return fluctuations_fluxes(solver, model, ql, qr, mt.flux(model, ql, p), mt.flux(model, qr, p), p, p)

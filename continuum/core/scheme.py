@@ -11,7 +11,10 @@ evolved boundary values. A cell whose reconstruction or predictor leaves the
 admissible set (negative depth) falls back to first order.
 
 State arrays are (cells + 2 ng, 3) with ``ng`` ghost cells on each side,
-filled by ``fill_ghosts`` before each step. Values are loaded into float64
+filled by ``fill_ghosts`` before each step. ``geometry`` (cells + 2 ng, 2) holds each cell's
+width and model-defined geometry field (ghosts included, fixed in time); every kernel gets the
+parameter tuple with its own cell's geometry (``model_table.with_geometry``), and the
+interfaces between cells of different geometry are the model's ``hydrostatic_states``. Values are loaded into float64
 tuples, so float32 storage only rounds what is stored.
 """
 from __future__ import annotations
@@ -103,19 +106,24 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
 
 
 @nb.njit(cache=True)
-def max_speed(model, q, p, ng):
-    """Largest |eigenvalue| over the interior cells (for choosing dt)."""
-    if model == 0:
-        return _max_speed(0, q, p, ng)
-    return _max_speed(1, q, p, ng)
+def _cell_p(p, geometry, i):
+    return mt.with_geometry(p, geometry[i, 0], geometry[i, 1])
 
 
 @nb.njit(cache=True)
-def _max_speed(model, q, p, ng):
+def max_speed(model, q, p, geometry, ng):
+    """Largest |eigenvalue| over the interior cells (for choosing dt)."""
+    if model == 0:
+        return _max_speed(0, q, p, geometry, ng)
+    return _max_speed(1, q, p, geometry, ng)
+
+
+@nb.njit(cache=True)
+def _max_speed(model, q, p, geometry, ng):
     literally(model)
     s = 0.0
     for i in range(ng, q.shape[0] - ng):
-        a = mt.max_abs_speed(model, _load(q, i), p)
+        a = mt.max_abs_speed(model, _load(q, i), _cell_p(p, geometry, i))
         if a > s:
             s = a
     return s
@@ -144,15 +152,15 @@ def _faces(model, limiter, wm, w0, wp, q0, p, half, half_dt):
 
 
 @nb.njit(cache=True)
-def advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux):
+def advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux):
     """See ``_advance``; specialised on the model id."""
     if model == 0:
-        return _advance(0, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux)
-    return _advance(1, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux)
+        return _advance(0, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux)
+    return _advance(1, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux)
 
 
 @nb.njit(cache=True)
-def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_flux):
+def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux):
     """One step from q (ghosts filled) into q_new (interior cells), in one pass.
 
     The second-order face states are computed on the fly from a sliding window
@@ -163,9 +171,10 @@ def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_fl
          first inadmissible or non-finite new cell (interior index) or -1,
          mixture volume removed by the source)
 
-    boundary_flux[0] and [1] receive the numerical fluxes F(ql) + D- through
-    the left and right boundary faces (meaningful for the conservative
-    components), so that a run can close its conservation budget.
+    boundary_flux[0] and [1] receive the numerical fluxes B (F(ql) + D-) through
+    the left and right boundary faces (per unit length of channel; meaningful for the
+    conservative components), so that a run can close its conservation budget.
+    The volume removed is per unit length too (the source's per-width volume times B).
     """
     literally(model)
     n = q.shape[0] - 2 * ng
@@ -173,26 +182,32 @@ def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_fl
     half = 0.5 * r
     half_dt = 0.5 * dt
     second = order == 2
+    # parameter tuples with the geometry of cells i - 1 (p_prev), i (p_i), i + 1 and i + 2
+    p_prev = _cell_p(p, geometry, ng - 1)
+    p_i = _cell_p(p, geometry, ng)
+    p_next = _cell_p(p, geometry, ng + 1)
     if second:
-        wa = mt.to_reconstruction(model, _load(q, ng - 2), p)
-        wb = mt.to_reconstruction(model, _load(q, ng - 1), p)
-        wc = mt.to_reconstruction(model, _load(q, ng), p)
-        _, qr_prev = _faces(model, limiter, wa, wb, wc, _load(q, ng - 1), p, half, half_dt)
-        wd = mt.to_reconstruction(model, _load(q, ng + 1), p)
-        ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, ng), p, half, half_dt)
+        wa = mt.to_reconstruction(model, _load(q, ng - 2), _cell_p(p, geometry, ng - 2))
+        wb = mt.to_reconstruction(model, _load(q, ng - 1), p_prev)
+        wc = mt.to_reconstruction(model, _load(q, ng), p_i)
+        _, qr_prev = _faces(model, limiter, wa, wb, wc, _load(q, ng - 1), p_prev, half, half_dt)
+        wd = mt.to_reconstruction(model, _load(q, ng + 1), p_next)
+        ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, ng), p_i, half, half_dt)
         wb, wc = wc, wd  # window now centred on cell ng + 1 (wb = w_ng, wc = w_{ng+1})
     else:
         qr_prev = _load(q, ng - 1)
         ql_next = _load(q, ng)
         qr_next = ql_next
-    f_prev = mt.flux(model, qr_prev, p)
-    f_next = mt.flux(model, ql_next, p)
-    dm, dp_prev, smax = fluctuations_fluxes(solver, model, qr_prev, ql_next, f_prev, f_next, p)
+    f_prev = mt.flux(model, qr_prev, p_prev)
+    f_next = mt.flux(model, ql_next, p_i)
+    dm, dp_prev, smax = fluctuations_fluxes(solver, model, qr_prev, ql_next, f_prev, f_next, p_prev, p_i)
+    b_prev = p_prev[mt.P_WIDTH]
     for k in range(3):
-        boundary_flux[0, k] = f_prev[k] + dm[k]
+        boundary_flux[0, k] = b_prev * (f_prev[k] + dm[k])
     removed = 0.0
     s_new = 0.0
     bad = -1
+    b_last = b_prev
     # Each state's flux is computed once: f_l / f_r are the fluxes of cell i's
     # faces, f_next that of the left face of cell i + 1.
     f_l = f_next
@@ -201,20 +216,21 @@ def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_fl
         ql_i = ql_next
         qr_i = qr_next
         if second:
-            wd = mt.to_reconstruction(model, _load(q, i + 2), p)
-            ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p, half, half_dt)
+            p_far = _cell_p(p, geometry, i + 2)
+            wd = mt.to_reconstruction(model, _load(q, i + 2), p_far)
+            ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p_next, half, half_dt)
             wb, wc = wc, wd
-            f_r = mt.flux(model, qr_i, p)
+            f_r = mt.flux(model, qr_i, p_i)
         else:
             ql_next = _load(q, i + 1)
             qr_next = ql_next
             f_r = f_l
-        f_next = mt.flux(model, ql_next, p)
-        dm, dp, s = fluctuations_fluxes(solver, model, qr_i, ql_next, f_r, f_next, p)
+        f_next = mt.flux(model, ql_next, p_next)
+        dm, dp, s = fluctuations_fluxes(solver, model, qr_i, ql_next, f_r, f_next, p_i, p_next)
         if s > smax:
             smax = s
         if second:
-            a = path_jump_fluxes(model, ql_i, qr_i, f_l, f_r, p)
+            a = path_jump_fluxes(model, ql_i, qr_i, f_l, f_r, p_i)
             qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
                   q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
                   q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
@@ -225,21 +241,27 @@ def _advance(model, solver, order, limiter, q, q_new, p, dt, dx, ng, boundary_fl
         # the stiff source at second order in time: friction from the cell at t + dt/2
         # (the mean of its predicted faces), see the model's source_step
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
-        qn, lost = mt.source_step(model, qn, q0, q_half, p, dt, second)
-        removed += lost
+        qn, lost = mt.source_step(model, qn, q0, q_half, p_i, dt, second)
+        removed += lost * p_i[mt.P_WIDTH]
         _store(q_new, i, qn)
         if bad < 0:
             if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
-                    or not mt.admissible(model, qn, p):
+                    or not mt.admissible(model, qn, p_i):
                 bad = i - ng
             else:
-                a_new = mt.max_abs_speed(model, qn, p)
+                a_new = mt.max_abs_speed(model, qn, p_i)
                 if a_new > s_new:
                     s_new = a_new
         dp_prev = dp
         f_l = f_next
+        b_last = p_i[mt.P_WIDTH]
+        p_i = p_next
+        if second:
+            p_next = p_far
+        else:
+            p_next = _cell_p(p, geometry, i + 2)
     for k in range(3):
-        boundary_flux[1, k] = f_r[k] + dm[k]
+        boundary_flux[1, k] = b_last * (f_r[k] + dm[k])
     return smax, s_new, bad, removed
 
 

@@ -27,7 +27,7 @@ if TYPE_CHECKING:  # the core takes a Case and returns a Solution, but needs nei
     from continuum.cases.solution import Solution
 
 MAX_RETRIES = 8
-KERNEL_PARAMS = 24   # length of the parameter tuple the kernels receive (room above the largest model, the granular 17)
+KERNEL_PARAMS = 24   # length of the parameter tuple the kernels receive (the last two: the cell's geometry)
 
 
 @dataclass
@@ -71,6 +71,10 @@ class State:
         self.kernel_p = tuple(float(v) for v in self.p) + (0.0,) * (KERNEL_PARAMS - self.p.size)
         dtype = PRECISIONS[case.numerics.precision]
         n, nv, ng = case.grid.cells, spec.n_vars, N_GHOST
+        # each cell's geometry (width, model field), fixed in time; the kernels write it into the
+        # parameter tuple's geometry slots per cell
+        self.geometry = np.ascontiguousarray(case.cell_geometry(ng), dtype=np.float64)
+        self.width = self.geometry[ng:ng + n, 0].copy()
         self.q = np.zeros((n + 2 * ng, nv), dtype=dtype)
         self.q[ng:ng + n] = spec.to_conserved(case.initial_primitive(), self.p)
         self.q_new = self.q.copy()
@@ -101,7 +105,8 @@ class State:
 
 
 def _snapshot(state: State) -> dict:
-    return state.spec.to_primitive(state.interior, state.p)
+    ng = N_GHOST
+    return state.spec.to_primitive(state.interior, state.p, state.geometry[ng:ng + state.case.grid.cells])
 
 
 def solve(case: Case, progress: Callable | None = None) -> Solution:
@@ -117,7 +122,8 @@ def solve(case: Case, progress: Callable | None = None) -> Solution:
     ng = N_GHOST
     out_times = np.linspace(0.0, case.t_end, case.snapshots + 1)
     frames = [_snapshot(state)]
-    budget0 = state.interior.sum(axis=0, dtype=np.float64) * dx
+    # budgets per unit length of channel: sum of B q dx (the state is per unit width)
+    budget0 = (state.width[:, None] * state.interior).sum(axis=0, dtype=np.float64) * dx
     boundary_in = np.zeros(spec.n_vars)     # time-integrated net inflow through both ends
     removed_total = 0.0
     t = 0.0
@@ -131,7 +137,7 @@ def solve(case: Case, progress: Callable | None = None) -> Solution:
             raise NumericalFailure(f"run.max_steps = {case.max_steps} reached at t = {t:.6g} s before t_end")
         state.fill(t)
         if s is None:
-            s = max_speed(model_id, state.q, state.kernel_p, ng)
+            s = max_speed(model_id, state.q, state.kernel_p, state.geometry, ng)
         target = out_times[next_out]
         dt = num.cfl * dx / s if s > 0 else target - t
         if dt_prev is not None:
@@ -139,7 +145,8 @@ def solve(case: Case, progress: Callable | None = None) -> Solution:
         dt = min(dt, target - t)
         for attempt in range(MAX_RETRIES + 1):
             used, s_new, bad, removed = advance(model_id, solver_id, num.order, limiter_id, state.q,
-                                                state.q_new, state.kernel_p, dt, dx, ng, state.boundary_flux)
+                                                state.q_new, state.kernel_p, state.geometry, dt, dx, ng,
+                                                state.boundary_flux)
             # A posteriori CFL: the speeds of the new state count too, so a step that
             # created fast waves (near-vacuum, strong rarefactions) is not accepted.
             courant = dt * max(used, s_new) / dx if bad < 0 else np.inf
@@ -160,7 +167,7 @@ def solve(case: Case, progress: Callable | None = None) -> Solution:
                 )
             dt = dt * (0.9 * num.cfl / courant if bad < 0 else 0.5)
         boundary_in += dt * (state.boundary_flux[0] - state.boundary_flux[1])
-        removed_total += removed * dx   # the kernels report per-cell depths; volume per unit width
+        removed_total += removed * dx   # the kernels report B times per-cell depths: volume
         state.q, state.q_new = state.q_new, state.q
         t = t + dt if t + dt < target * (1 - 1e-14) else target
         dt_prev = dt
@@ -172,7 +179,7 @@ def solve(case: Case, progress: Callable | None = None) -> Solution:
         if progress is not None:
             progress(t, case.t_end, steps, started)
     wall = time.perf_counter() - started
-    budget = state.interior.sum(axis=0, dtype=np.float64) * dx
+    budget = (state.width[:, None] * state.interior).sum(axis=0, dtype=np.float64) * dx
     errors = {}
     for k in spec.budget_components:
         scale = max(abs(budget0[k]), abs(budget[k]), 1e-300)

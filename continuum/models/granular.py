@@ -55,6 +55,8 @@ import math
 
 import numba as nb
 
+from continuum.models.geometry import N_PARAMS, P_GEOMETRY, P_WIDTH, with_geometry
+
 N_VARS = 3
 P_G = 0
 P_CSTAR = 1
@@ -69,11 +71,11 @@ P_HMAX = 9         # largest flowing depth the closure may mobilise [m]
 P_KAPPA = 10       # d / (E1 sqrt g)
 P_RELATION = 11    # concentration closure code (0: dilatancy)
 P_WEPS = 12        # C h below which a layer counts as empty (half the resting layer's) [m]
-P_ZRIGID = 13      # elevation of the non-erodible base [m] (-1e30: none)
+P_ZRIGID = P_GEOMETRY  # the cell's elevation of the non-erodible base [m] (-1e30: none): geometry
 P_SINPHI_S = 14    # sin of the static (start) friction angle: decides whether resting material moves
 P_GX = 15          # g sin(theta): gravity along an inclined plane (x along it; P_G is then g cos(theta))
 P_ALPHA_SCALE = 16  # dilation scale delta of the shape-factor law alpha(C) (0: alpha = P_ALPHA, constant)
-N_PARAMS = 17
+# 17-21 free; P_WIDTH (22) and P_ZRIGID (23) are the cell's geometry (continuum.models.geometry)
 
 # A cell slower than this counts as at rest for the reconstruction (it is not reconstructed,
 # see face_admissible): the speed below which docs/granular-model.md calls a deposit at rest.
@@ -206,9 +208,11 @@ def primitive(q, p):
 
 
 @nb.njit(cache=True)
-def primitives(q, p, out):
+def primitives(q, p, geometry, out):
+    """Primitive fields of the cells q (rows) whose geometry rows are (width, rigid base)."""
     for i in range(q.shape[0]):
-        h, u, zb, c, eta = primitive((q[i, 0], q[i, 1], q[i, 2]), p)
+        pi = with_geometry(p, geometry[i, 0], geometry[i, 1])
+        h, u, zb, c, eta = primitive((q[i, 0], q[i, 1], q[i, 2]), pi)
         out[i, 0] = h
         out[i, 1] = u
         out[i, 2] = zb
@@ -244,6 +248,44 @@ def ncp(q, dq, p):
     dh = g0 * dq[0] + g1 * dq[1] + g2 * dq[2]
     dc = (dw * h - w * dh) / (h * h)
     return (0.0, 0.0, p[P_G] * (w * dq[1] + 0.5 * h * h * dc))
+
+
+@nb.njit(cache=True)
+def geometry_states(ql, qr, pl, pr):
+    """The interface of two cells with different rigid bases or widths: (changed, ql*, qr*, p*,
+    thrust_l, thrust_r) (``model_table.hydrostatic_states``).
+
+    The Riemann solver sees both states on one geometry p*: the higher rigid base
+    z* = max(z_l, z_r) and the narrower width B* = min(B_l, B_r). The states are kept (Q
+    carries no geometry; on the higher base a layer that flowed down to z_l recovers a
+    shallower depth, and solids below z* cannot pass: the step is a wall for them, as the
+    hydrostatic reconstruction's step is for water below it). The thrust is the momentum's
+    non-conservative product along the geometry path from each side's base to z* at fixed
+    Q: d(g C h^2/2) + g C h dz_b = g W dQ2 + (g h^2/2) dC with dQ2 = 0, by the trapezoid rule,
+    times B*. A width change needs no thrust: the pressure is in the non-conservative product
+    (B times the per-width one), so the side walls' reaction g C h^2/2 dB cancels B's share of
+    d(B g C h^2/2). At rest (Q3 = 0) the recovery does not see the base (the resting layer),
+    so there is no thrust and rest stays exact over any base.
+    """
+    zl = pl[P_ZRIGID]
+    zr = pr[P_ZRIGID]
+    bl = pl[P_WIDTH]
+    br = pr[P_WIDTH]
+    zero = (0.0, 0.0, 0.0)
+    if zl == zr and bl == br:
+        return False, ql, qr, pl, zero, zero
+    ps = with_geometry(pl, min(bl, br), max(zl, zr))
+    return True, ql, qr, ps, _base_thrust(ql, pl, ps), _base_thrust(qr, pr, ps)
+
+
+@nb.njit(cache=True)
+def _base_thrust(q, p, ps):
+    if p[P_ZRIGID] == ps[P_ZRIGID] or q[2] == 0.0:
+        return (0.0, 0.0, 0.0)
+    ha, wa, _ = _recover(q, p)
+    hb, wb, _ = _recover(q, ps)
+    t = 0.25 * p[P_G] * (ha * ha + hb * hb) * (wb / hb - wa / ha) * ps[P_WIDTH]
+    return (0.0, 0.0, t)
 
 
 @nb.njit(cache=True)

@@ -12,17 +12,24 @@ max_abs_speed(q, p); signal_speeds(ql, qr, p) -> (s_left, s_right);
 abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength,
 bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
 strength) for at most one linearly degenerate field across an interface (HLLEM);
-dissipation_jump(ql, qr, p); hydrostatic_states(ql, qr, p) -> (changed, ql*, qr*, thrust_l,
-thrust_r), the interface states the Riemann solver sees (wet/dry fronts); to_reconstruction(q, p) / from_reconstruction(w, p);
+dissipation_jump(ql, qr, p); hydrostatic_states(ql, qr, pl, pr) -> (changed, ql*, qr*, p*,
+thrust_l, thrust_r), the interface states and geometry the Riemann solver sees (wet/dry fronts,
+bed, width and rigid-base steps); to_reconstruction(q, p) / from_reconstruction(w, p);
 admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, q_old, q_half, p, dt, second) -> (q_new, volume removed);
 predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
 jacobian(q, p, a) fills a 3x3 array (off the hot path).
+
+Geometry: the last two slots of the parameter tuple hold the cell's own geometry
+(``continuum.models.geometry``: width and one model-defined field). A one-state kernel sees
+the geometry of the cell its state belongs to; ``hydrostatic_states`` receives both sides'
+tuples and returns the one the Riemann solver uses at that interface.
 """
 from __future__ import annotations
 
 import numba as nb
 
 from continuum.models import granular as gr
+from continuum.models.geometry import GEOMETRY_SLOTS, N_PARAMS, P_GEOMETRY, P_WIDTH, with_geometry  # noqa: F401
 
 from continuum.models import granular_waves as gw
 
@@ -126,13 +133,16 @@ def bed_jump(model, ql, qr, p):
 
 
 @nb.njit(cache=True)
-def hydrostatic_states(model, ql, qr, p):
-    """(changed, ql*, qr*, thrust_l, thrust_r): the states the Riemann solver sees at an interface
-    and the bed's thrust on each side (shallow water: hydrostatic reconstruction at bed steps;
-    the others: the states themselves, changed = False)."""
+def hydrostatic_states(model, ql, qr, pl, pr):
+    """(changed, ql*, qr*, p*, thrust_l, thrust_r): the states and the one geometry the Riemann
+    solver sees at an interface whose sides have the parameter tuples pl, pr, and the thrust of
+    the geometry on each side, per unit length of channel (shallow water: hydrostatic
+    reconstruction at bed and width steps; granular: rigid-base and width steps)."""
     if model == SHALLOW_WATER:
-        return sw.hydrostatic_states(ql, qr, p)
-    return False, ql, qr, _ZERO, _ZERO
+        return sw.hydrostatic_states(ql, qr, pl, pr)
+    if model == GRANULAR:
+        return gr.geometry_states(ql, qr, pl, pr)
+    return False, ql, qr, pl, _ZERO, _ZERO
 
 
 @nb.njit(cache=True)

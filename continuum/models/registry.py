@@ -12,6 +12,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from continuum.models import model_table as mt
+from continuum.models.geometry import N_PARAMS, P_WIDTH
 from continuum.errors import CaseError
 
 
@@ -25,10 +26,14 @@ class ModelSpec:
     budget_components: tuple[int, ...]  # components with a pure flux: conserved to round-off
     defaults: Mapping[str, float]       # model parameters and their defaults
     to_conserved: Callable[[Mapping[str, np.ndarray], np.ndarray], np.ndarray]
-    to_primitive: Callable[[np.ndarray, np.ndarray], dict]
+    to_primitive: Callable[[np.ndarray, np.ndarray, np.ndarray], dict]   # (q, p, geometry rows)
     param_vector: Callable[[Mapping[str, float]], np.ndarray]
     check_primitive: Callable[[Mapping[str, np.ndarray]], None]
+    check_params: Callable[[Mapping[str, float]], None] = None
     uses_closure: bool = False          # parameters include a continuum.closures.Closure's values
+    # geometry fields a case may give as tables of x ([geometry]), in the order of the kernels'
+    # geometry slots (continuum.models.geometry), with their values where the case gives none
+    geometry: Mapping[str, float] = None
 
     @property
     def n_vars(self) -> int:
@@ -38,7 +43,23 @@ class ModelSpec:
 # --- shallow water ---------------------------------------------------------
 
 def _sw_params(values: Mapping[str, float]) -> np.ndarray:
-    return np.array([values["g"], values["h_dry"]], dtype=np.float64)
+    from continuum.models import shallow_water as sw
+
+    p = np.zeros(N_PARAMS)
+    p[sw.P_GRAVITY] = values["g"]
+    p[sw.P_H_DRY] = values["h_dry"]
+    p[sw.P_MANNING] = values["manning"]
+    p[sw.P_WALLS] = values["side_walls"]
+    p[P_WIDTH] = 1.0
+    return p
+
+
+def _sw_check_params(values: Mapping[str, float]) -> None:
+    if not values["manning"] >= 0.0:
+        raise CaseError(f"parameters.manning = {values['manning']!r} s m^-1/3 must be >= 0")
+    if values["side_walls"] not in (0.0, 1.0):
+        raise CaseError(f"parameters.side_walls = {values['side_walls']!r} is not allowed; choose 0 (hydraulic "
+                        "radius R = h) or 1 (R = B h / (B + 2 h), rectangular section of width B)")
 
 
 def _sw_to_conserved(prim: Mapping[str, np.ndarray], p: np.ndarray) -> np.ndarray:
@@ -50,7 +71,7 @@ def _sw_to_conserved(prim: Mapping[str, np.ndarray], p: np.ndarray) -> np.ndarra
     return q
 
 
-def _sw_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:
+def _sw_to_primitive(q: np.ndarray, p: np.ndarray, geometry: np.ndarray | None = None) -> dict:
     h = q[..., 0].astype(np.float64)
     h_dry = p[1]
     hu = q[..., 1].astype(np.float64)
@@ -79,11 +100,15 @@ SHALLOW_WATER = ModelSpec(
     primitive=("h", "u", "b"),
     momentum_index=1,
     budget_components=(0,),
-    defaults={"g": 9.81, "h_dry": 1e-10},
+    # manning: Manning's n of the bed friction [s m^-1/3] (0: none); side_walls: 1 if the walls
+    # of the rectangular section of width B count in the wetted perimeter (R = B h / (B + 2 h))
+    defaults={"g": 9.81, "h_dry": 1e-10, "manning": 0.0, "side_walls": 0.0},
     to_conserved=_sw_to_conserved,
     to_primitive=_sw_to_primitive,
     param_vector=_sw_params,
     check_primitive=_sw_check,
+    check_params=_sw_check_params,
+    geometry={"width": 1.0},
 )
 
 # --- granular mobile bed (continuum.models.granular) -------------------------------
@@ -95,7 +120,9 @@ GRANULAR_DEFAULTS = {
     "rest_layer": 1.0,        # resting-layer depth h_r in grain diameters
     "rest_dilation": 1e-6,    # eps_r: the resting layer's concentration is C* (1 - eps_r): compact
     "max_flow_depth": 10.0,   # m, a safety bound on the flowing depth (not reached in the shipped cases)
-    "rigid_base": -1e30,      # m, elevation of the non-erodible base (horizontal); -1e30: none
+    # m, elevation of the non-erodible base where [geometry] rigid_base gives no table (the
+    # constant-table shorthand); -1e30: none
+    "rigid_base": -1e30,
     "phi_start": 0.0,         # deg, static (start) friction angle >= the closure's phi; 0: equal to phi
     "plane_angle": 0.0,       # deg, inclination theta of the plane x runs along (0: x horizontal)
 }
@@ -104,7 +131,7 @@ GRANULAR_DEFAULTS = {
 def _gr_params(values: Mapping[str, float]) -> np.ndarray:
     from continuum.models import granular as gr
 
-    p = np.zeros(gr.N_PARAMS)
+    p = np.zeros(N_PARAMS)
     g = values["g"]
     theta = np.radians(values.get("plane_angle", 0.0))
     p[gr.P_G] = g * np.cos(theta)     # the normal gravity: pressure, waves, friction
@@ -124,7 +151,8 @@ def _gr_params(values: Mapping[str, float]) -> np.ndarray:
     p[gr.P_HMAX] = values["max_flow_depth"]
     p[gr.P_KAPPA] = values["d"] / (values["e1"] * np.sqrt(g))
     p[gr.P_RELATION] = 0.0
-    p[gr.P_ZRIGID] = values["rigid_base"]
+    p[gr.P_ZRIGID] = values["rigid_base"]   # the geometry slots: per cell in a run
+    p[gr.P_WIDTH] = 1.0
     # a layer holding less solids than half the resting layer counts as empty (arrest limit 2)
     p[gr.P_WEPS] = 0.5 * p[gr.P_CREST] * h_r
     return p
@@ -183,12 +211,16 @@ def shape_factor(c, p: np.ndarray) -> np.ndarray:
     return AlphaLaw(float(p[gr.P_ALPHA]), float(p[gr.P_ALPHA_SCALE])).alpha(c, p[gr.P_CSTAR])
 
 
-def _gr_to_primitive(q: np.ndarray, p: np.ndarray) -> dict:
+def _gr_to_primitive(q: np.ndarray, p: np.ndarray, geometry: np.ndarray | None = None) -> dict:
+    """Primitive fields of the rows of q; ``geometry`` rows (width, rigid base) per row, or the
+    geometry slots of p for every row."""
     from continuum.models import granular as gr
 
     q = np.ascontiguousarray(q, dtype=np.float64)
+    if geometry is None:
+        geometry = np.tile([p[gr.P_WIDTH], p[gr.P_ZRIGID]], (q.shape[0], 1))
     out = np.empty((q.shape[0], 5))
-    gr.primitives(q, np.asarray(p, dtype=np.float64), out)
+    gr.primitives(q, tuple(float(v) for v in p), np.ascontiguousarray(geometry, dtype=np.float64), out)
     return {"h": out[:, 0], "U": out[:, 1], "z_b": out[:, 2], "C": out[:, 3], "eta": out[:, 4]}
 
 
@@ -211,7 +243,9 @@ GRANULAR = ModelSpec(
     to_primitive=_gr_to_primitive,
     param_vector=_gr_params,
     check_primitive=_gr_check,
+    check_params=_gr_check_params,
     uses_closure=True,
+    geometry={"width": 1.0, "rigid_base": -1e30},
 )
 
 MODELS: dict[str, ModelSpec] = {SHALLOW_WATER.name: SHALLOW_WATER, GRANULAR.name: GRANULAR}

@@ -3,7 +3,10 @@
 State q = (h, hu, b): depth, discharge and bed elevation; b is carried as a
 variable with zero flux so that the bed slope term g h b_x becomes the
 non-conservative product B(q) q_x and the scheme can be well-balanced.
-Parameters p = (g, h_dry).
+Parameters p = (g, h_dry, Manning n, side walls), and the cell's width B in the geometry slot
+(``continuum.models.geometry``): the state is per unit width (h, hu), the core weighs the
+interface fluxes by B (a channel of width B(x), rectangular section; the pseudo-2D equations
+(B h)_t + (B h u)_x = 0, (B h u)_t + (B h u^2 + g B h^2/2)_x = g h^2/2 B_x - g B h b_x - g B h S_f).
 
 The kernels take and return 3-tuples of floats (no arrays in the hot path:
 numba keeps tuples in registers, whereas every array view costs a reference
@@ -16,9 +19,13 @@ import math
 
 import numba as nb
 
+from continuum.models.geometry import P_WIDTH
+
 N_VARS = 3
 P_GRAVITY = 0
 P_H_DRY = 1
+P_MANNING = 2      # Manning's n [s m^-1/3] (0: no bed friction)
+P_WALLS = 3        # 1: the side walls count in the wetted perimeter, R = B h / (B + 2 h); 0: R = h
 
 
 @nb.njit(cache=True)
@@ -177,52 +184,66 @@ def _climbed_depth(h, hu, u, db, g):
 
 
 @nb.njit(cache=True)
-def hydrostatic_states(ql, qr, p):
-    """Interface states on a common bed b* = max(b_l, b_r) for a bed step: the lower side's
-    state is moved up onto b*, the higher side's is kept. Returns (changed, ql*, qr*,
-    thrust_l, thrust_r); the Riemann solver then sees a flat bed and each side gets the
-    thrust of the step, T = M(q) - M(q*) in the momentum (M = hu^2/h + g h^2/2).
+def _moved(q, b_star, width, w_star, g, h_dry):
+    """The state q of a cell of width ``width`` moved onto the bed b_star >= b and the width
+    w_star <= width: (q*, thrust per unit length of channel), see ``hydrostatic_states``."""
+    h = max(q[0], 0.0)
+    u = _velocity(h, q[1], h_dry)
+    hu = h * u
+    q_star = hu * width / w_star          # the same discharge through the narrower section
+    d = -1.0
+    if h > h_dry and hu != 0.0:
+        d = _climbed_depth(h, q_star, u, b_star - q[2], g)
+    if 0.0 < d <= h:   # energy-conserving climb or contraction (subcritical: shallower), same discharge
+        return (d, q_star, b_star), (0.0, width * (hu * u + 0.5 * g * h * h)
+                                     - w_star * (q_star * q_star / d + 0.5 * g * d * d), 0.0)
+    d = max(0.0, (h + q[2]) - b_star)
+    return (d, d * u, b_star), (0.0, 0.5 * g * (width * h * h - w_star * d * d), 0.0)
 
-    - Moving subcritical water climbs at constant discharge and energy (the stationary bed-step wave
-      of the exact Riemann solution: LeFloch and Thanh 2011, Alcrudo and Benkhaldoun 2001),
-      so a flow over a step converges to the exact step relations; then T = M(q) - M(q*)
-      and D-+ are the reconstructed states' own fluctuations.
+
+@nb.njit(cache=True)
+def hydrostatic_states(ql, qr, pl, pr):
+    """Interface states on a common bed b* = max(b_l, b_r) and width B* = min(B_l, B_r) for a
+    bed or width step: a lower or wider side's state is moved onto (b*, B*), the other is kept.
+    Returns (changed, ql*, qr*, p*, thrust_l, thrust_r); the Riemann solver then sees a flat bed
+    of one width, and each side gets the thrust of the step per unit length of channel,
+    T = B M(q) - B* M(q*) in the momentum (M = hu^2/h + g h^2/2 per unit width).
+
+    - Moving subcritical water climbs (or contracts) at constant discharge B h u and energy
+      u^2/2 + g (h + b) (the stationary wave of the exact Riemann solution with a bed step:
+      LeFloch and Thanh 2011, Alcrudo and Benkhaldoun 2001; through a width change the same
+      two invariants), so a steady flow over a step or through a contraction gives no
+      fluctuation and a flow over a step converges to the exact step relations.
     - Still water, films, supercritical flows (which would thicken as they climb, and the
       reconstruction must not deepen a cell's face for the update to stay positive) and
       flows that cannot climb (energy below critical on b*) use the
       hydrostatic reconstruction of Audusse, Bouchut, Bristeau, Klein and Perthame (2004):
-      free surface and velocity kept, h* = max(0, h + b - b*), T = g (h^2 - h*^2) / 2. A lake
-      at rest, wet or against a bed above its surface, then gives no fluctuation, and the
-      clipping at zero keeps the depth non-negative at a shoreline (diffusing the free
-      surface, as the plain path-conservative solvers do, moves water onto the dry side).
+      free surface and velocity kept, h* = max(0, h + b - b*), T = g (B h^2 - B* h*^2) / 2. A
+      lake at rest, wet or against a bed above its surface, in a channel of any width, then
+      gives no fluctuation, and the clipping at zero keeps the depth non-negative at a
+      shoreline (diffusing the free surface, as the plain path-conservative solvers do, moves
+      water onto the dry side).
     """
     bl = ql[2]
     br = qr[2]
-    if bl == br:
-        return False, ql, qr, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-    g = p[P_GRAVITY]
-    h_dry = p[P_H_DRY]
-    low_left = bl < br
-    lo = ql if low_left else qr
-    b_star = br if low_left else bl
-    h = max(lo[0], 0.0)
-    u = _velocity(h, lo[1], h_dry)
-    hu = h * u
-    d = -1.0
-    if h > h_dry and hu != 0.0:
-        d = _climbed_depth(h, hu, u, b_star - lo[2], g)
-    if 0.0 < d <= h:   # energy-conserving climb (subcritical: shallower), same discharge
-        lo_star = (d, hu, b_star)
-        thrust = (0.0, (hu * u + 0.5 * g * h * h) - (hu * hu / d + 0.5 * g * d * d), 0.0)
+    wl = pl[P_WIDTH]
+    wr = pr[P_WIDTH]
+    zero = (0.0, 0.0, 0.0)
+    if bl == br and wl == wr:
+        return False, ql, qr, pl, zero, zero
+    g = pl[P_GRAVITY]
+    h_dry = pl[P_H_DRY]
+    b_star = max(bl, br)
+    w_star = min(wl, wr)
+    if bl == b_star and wl == w_star:
+        ql_star, tl = (max(ql[0], 0.0), ql[1], bl), zero
     else:
-        d = max(0.0, (h + lo[2]) - b_star)
-        lo_star = (d, d * u, b_star)
-        thrust = (0.0, 0.5 * g * (h * h - d * d), 0.0)
-    hi = qr if low_left else ql
-    hi_star = (max(hi[0], 0.0), hi[1], hi[2])
-    if low_left:
-        return True, lo_star, hi_star, thrust, (0.0, 0.0, 0.0)
-    return True, hi_star, lo_star, (0.0, 0.0, 0.0), thrust
+        ql_star, tl = _moved(ql, b_star, wl, w_star, g, h_dry)
+    if br == b_star and wr == w_star:
+        qr_star, tr = (max(qr[0], 0.0), qr[1], br), zero
+    else:
+        qr_star, tr = _moved(qr, b_star, wr, w_star, g, h_dry)
+    return True, ql_star, qr_star, pl if wl == w_star else pr, tl, tr
 
 
 @nb.njit(cache=True)
@@ -256,8 +277,21 @@ def admissible(q, p):
 
 @nb.njit(cache=True)
 def source_step(q, p, dt):
-    """No source (the bed slope is the non-conservative product); nearly dry cells
-    get the desingularised momentum. Returns (new state, mixture volume removed)."""
-    if q[0] < p[P_H_DRY]:
-        return (q[0], q[0] * _velocity(q[0], q[1], p[P_H_DRY]), q[2]), 0.0
-    return q, 0.0
+    """Manning bed friction, semi-implicit (the bed slope is the non-conservative product);
+    nearly dry cells get the desingularised momentum. Returns (new state, volume removed).
+
+    S = -g n^2 u |u| / R^(4/3) per unit mass, R the hydraulic radius: hu / (1 + dt g n^2 |u| /
+    R^(4/3)) cannot reverse the flow, and a steady state does not depend on dt."""
+    h = q[0]
+    if h < p[P_H_DRY]:
+        return (h, h * _velocity(h, q[1], p[P_H_DRY]), q[2]), 0.0
+    n = p[P_MANNING]
+    if n == 0.0:
+        return q, 0.0
+    r = h
+    if p[P_WALLS] != 0.0:
+        b = p[P_WIDTH]
+        r = b * h / (b + 2.0 * h)
+    u = q[1] / h
+    k = dt * p[P_GRAVITY] * n * n * abs(u) / r ** (4.0 / 3.0)
+    return (h, q[1] / (1.0 + k), q[2]), 0.0

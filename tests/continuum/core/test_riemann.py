@@ -6,8 +6,9 @@ from hypothesis import strategies as st
 
 from continuum.models import model_table as mt
 from continuum.core.riemann import SOLVERS, fluctuations, path_jump
+from continuum.models.registry import SHALLOW_WATER, _sw_params
 
-P = np.array([9.81, 1e-10])
+P = tuple(float(v) for v in _sw_params(SHALLOW_WATER.defaults))   # the kernels take a tuple
 SW = mt.SHALLOW_WATER
 
 

@@ -127,7 +127,7 @@ def test_eigen_map_marks_where_hyperbolicity_is_lost():
 @given(a=flowing, b=flowing)
 def test_fluctuations_sum_to_the_path_jump_and_are_finite(solver, a, b):
     ql, qr = conserved(*a)[0], conserved(*b)[0]
-    dm, dp, s = fluctuations(SOLVERS[solver].solver_id, G, ql, qr, P)
+    dm, dp, s = fluctuations(SOLVERS[solver].solver_id, G, ql, qr, tuple(P))
     adq = path_jump(G, ql, qr, P)
     assert np.isfinite(dm).all() and np.isfinite(dp).all() and np.isfinite(s) and s >= 0
     np.testing.assert_allclose(np.add(dm, dp), adq, rtol=1e-9, atol=1e-12 * (1 + np.abs(adq).max()))
@@ -139,7 +139,7 @@ def test_resting_deposit_on_a_gentle_slope_gets_no_mass_fluctuation(solver):
     h_r, c_r = P[gr.P_HREST], P[gr.P_CREST]
     ql = (c_r * h_r + CL.c_star * 0.30, 0.30 + h_r, 0.0)
     qr = (c_r * h_r + CL.c_star * 0.299, 0.299 + h_r, 0.0)
-    dm, dp, s = fluctuations(SOLVERS[solver].solver_id, G, ql, qr, P)
+    dm, dp, s = fluctuations(SOLVERS[solver].solver_id, G, ql, qr, tuple(P))
     assert abs(dm[0]) + abs(dm[1]) + abs(dp[0]) + abs(dp[1]) < 1e-15
     assert dm[2] + dp[2] == pytest.approx(P[gr.P_G] * c_r * h_r * (-0.001), rel=1e-12)
 

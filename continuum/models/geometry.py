@@ -1,0 +1,32 @@
+"""The geometry slots of the kernels' parameter tuple, shared by every model.
+
+The last two entries of a model's parameter vector are the cell's own geometry, which the
+core writes per cell from the case's tables (``with_geometry``):
+
+- ``P_WIDTH``: the channel width B [m]. States are per unit width; the core weighs the
+  interface fluxes by B (``continuum.core.riemann.fluctuations_fluxes``), so a model only
+  says, in its ``hydrostatic_states``, which width its Riemann problems see and what thrust
+  a width change exerts.
+- ``P_GEOMETRY``: one model-defined field (the granular model's rigid base z_rigid [m];
+  unused by shallow water, whose bed b is a component of its state).
+
+Geometry travels in the parameter tuple rather than as extra state components so that the
+one-state kernels (flux, recovery, eigenvalues, friction) keep their signatures and their
+3-tuples in registers; only interfaces see two geometries, and ``hydrostatic_states`` maps
+them onto the one its Riemann solver uses (docs/continuum-core.md, "Geometry").
+"""
+from __future__ import annotations
+
+import numba as nb
+from numba.cpython.unsafe.tuple import tuple_setitem
+
+N_PARAMS = 24      # length of every model's parameter vector, geometry slots included
+P_WIDTH = 22       # channel width B of the cell [m]
+P_GEOMETRY = 23    # the model's second geometry field
+GEOMETRY_SLOTS = (P_WIDTH, P_GEOMETRY)
+
+
+@nb.njit(cache=True)
+def with_geometry(p, width, field):
+    """The parameter tuple p with one cell's geometry in its slots."""
+    return tuple_setitem(tuple_setitem(p, P_WIDTH, width), P_GEOMETRY, field)
