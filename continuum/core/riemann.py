@@ -158,7 +158,8 @@ def fluctuations_fluxes(solver, model, ql, qr, fl, fr, pl, pr):
 
     Where the model reconstructs the interface (``model_table.hydrostatic_states``: shallow
     water at a bed or width step, the granular model at a rigid-base or width step) the
-    solver works on the reconstructed states ql*, qr* on one geometry p* (width B*), and each
+    solver works on the reconstructed states ql*, qr* on one geometry p* (width B*, the model's
+    field: both returned by the model), and each
     side gets back the difference between its own flux and that of its reconstructed state,
     plus the geometry's thrust T (per unit length of channel), in its own cell's units (per
     unit width, B_l and B_r):
@@ -171,13 +172,13 @@ def fluctuations_fluxes(solver, model, ql, qr, fl, fr, pl, pr):
     face; D- + D+ is then the reconstruction's geometry term, not the straight-path integral.
     With equal geometry and beds nothing changes (and no extra work is done).
     """
-    changed, qls, qrs, ps, tl, tr = mt.hydrostatic_states(model, ql, qr, pl, pr)
+    changed, qls, qrs, bs, field, tl, tr = mt.hydrostatic_states(model, ql, qr, pl, pr)
     if not changed:
         return _solve(solver, model, ql, qr, fl, fr, pl)
+    ps = mt.with_geometry(pl, bs, field)
     fls = mt.flux(model, qls, ps)
     frs = mt.flux(model, qrs, ps)
     dm, dp, s = _solve(solver, model, qls, qrs, fls, frs, ps)
-    bs = ps[mt.P_WIDTH]
     bl = pl[mt.P_WIDTH]
     br = pr[mt.P_WIDTH]
     dm = ((bs * (dm[0] + fls[0]) - bl * fl[0] + tl[0]) / bl,

@@ -106,11 +106,6 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
 
 
 @nb.njit(cache=True)
-def _cell_p(p, geometry, i):
-    return mt.with_geometry(p, geometry[i, 0], geometry[i, 1])
-
-
-@nb.njit(cache=True)
 def max_speed(model, q, p, geometry, ng):
     """Largest |eigenvalue| over the interior cells (for choosing dt)."""
     if model == 0:
@@ -123,7 +118,7 @@ def _max_speed(model, q, p, geometry, ng):
     literally(model)
     s = 0.0
     for i in range(ng, q.shape[0] - ng):
-        a = mt.max_abs_speed(model, _load(q, i), _cell_p(p, geometry, i))
+        a = mt.max_abs_speed(model, _load(q, i), mt.with_geometry(p, geometry[i, 0], geometry[i, 1]))
         if a > s:
             s = a
     return s
@@ -182,12 +177,12 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
     half = 0.5 * r
     half_dt = 0.5 * dt
     second = order == 2
-    # parameter tuples with the geometry of cells i - 1 (p_prev), i (p_i), i + 1 and i + 2
-    p_prev = _cell_p(p, geometry, ng - 1)
-    p_i = _cell_p(p, geometry, ng)
-    p_next = _cell_p(p, geometry, ng + 1)
+    # parameter tuples with the geometry of cells ng - 1 (p_prev), ng (p_i) and ng + 1
+    p_prev = mt.with_geometry(p, geometry[ng - 1, 0], geometry[ng - 1, 1])
+    p_i = mt.with_geometry(p, geometry[ng, 0], geometry[ng, 1])
+    p_next = mt.with_geometry(p, geometry[ng + 1, 0], geometry[ng + 1, 1])
     if second:
-        wa = mt.to_reconstruction(model, _load(q, ng - 2), _cell_p(p, geometry, ng - 2))
+        wa = mt.to_reconstruction(model, _load(q, ng - 2), mt.with_geometry(p, geometry[ng - 2, 0], geometry[ng - 2, 1]))
         wb = mt.to_reconstruction(model, _load(q, ng - 1), p_prev)
         wc = mt.to_reconstruction(model, _load(q, ng), p_i)
         _, qr_prev = _faces(model, limiter, wa, wb, wc, _load(q, ng - 1), p_prev, half, half_dt)
@@ -212,11 +207,15 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
     # faces, f_next that of the left face of cell i + 1.
     f_l = f_next
     for i in range(ng, ng + n):
+        # built afresh from the loop-invariant p (not carried from the previous cell): only the
+        # two geometry values change, and LLVM keeps the rest of the tuple out of the loop
+        p_i = mt.with_geometry(p, geometry[i, 0], geometry[i, 1])
+        p_next = mt.with_geometry(p, geometry[i + 1, 0], geometry[i + 1, 1])
         q0 = _load(q, i)
         ql_i = ql_next
         qr_i = qr_next
         if second:
-            p_far = _cell_p(p, geometry, i + 2)
+            p_far = mt.with_geometry(p, geometry[i + 2, 0], geometry[i + 2, 1])
             wd = mt.to_reconstruction(model, _load(q, i + 2), p_far)
             ql_next, qr_next = _faces(model, limiter, wb, wc, wd, _load(q, i + 1), p_next, half, half_dt)
             wb, wc = wc, wd
@@ -254,12 +253,7 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
                     s_new = a_new
         dp_prev = dp
         f_l = f_next
-        b_last = p_i[mt.P_WIDTH]
-        p_i = p_next
-        if second:
-            p_next = p_far
-        else:
-            p_next = _cell_p(p, geometry, i + 2)
+        b_last = geometry[i, 0]
     for k in range(3):
         boundary_flux[1, k] = b_last * (f_r[k] + dm[k])
     return smax, s_new, bad, removed

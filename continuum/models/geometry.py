@@ -18,7 +18,6 @@ them onto the one its Riemann solver uses (docs/continuum-core.md, "Geometry").
 from __future__ import annotations
 
 import numba as nb
-from numba.cpython.unsafe.tuple import tuple_setitem
 
 N_PARAMS = 24      # length of every model's parameter vector, geometry slots included
 P_WIDTH = 22       # channel width B of the cell [m]
@@ -28,5 +27,8 @@ GEOMETRY_SLOTS = (P_WIDTH, P_GEOMETRY)
 
 @nb.njit(cache=True)
 def with_geometry(p, width, field):
-    """The parameter tuple p with one cell's geometry in its slots."""
-    return tuple_setitem(tuple_setitem(p, P_WIDTH, width), P_GEOMETRY, field)
+    """The parameter tuple p with one cell's geometry in its slots. Spelled out element by
+    element: LLVM then keeps the tuple in registers (numba's tuple_setitem goes through a stack
+    copy of the whole tuple, which cost the shallow-water step a third of its speed)."""
+    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14],
+            p[15], p[16], p[17], p[18], p[19], p[20], p[21], float(width), float(field))

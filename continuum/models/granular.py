@@ -252,8 +252,8 @@ def ncp(q, dq, p):
 
 @nb.njit(cache=True)
 def geometry_states(ql, qr, pl, pr):
-    """The interface of two cells with different rigid bases or widths: (changed, ql*, qr*, p*,
-    thrust_l, thrust_r) (``model_table.hydrostatic_states``).
+    """The interface of two cells with different rigid bases or widths: (changed, ql*, qr*, B*,
+    z*, thrust_l, thrust_r) (``model_table.hydrostatic_states``).
 
     The Riemann solver sees both states on one geometry p*: the higher rigid base
     z* = max(z_l, z_r) and the narrower width B* = min(B_l, B_r). The states are kept (Q
@@ -273,9 +273,11 @@ def geometry_states(ql, qr, pl, pr):
     br = pr[P_WIDTH]
     zero = (0.0, 0.0, 0.0)
     if zl == zr and bl == br:
-        return False, ql, qr, pl, zero, zero
-    ps = with_geometry(pl, min(bl, br), max(zl, zr))
-    return True, ql, qr, ps, _base_thrust(ql, pl, ps), _base_thrust(qr, pr, ps)
+        return False, ql, qr, bl, zl, zero, zero
+    b_star = min(bl, br)
+    z_star = max(zl, zr)
+    ps = with_geometry(pl, b_star, z_star)
+    return True, ql, qr, b_star, z_star, _base_thrust(ql, pl, ps), _base_thrust(qr, pr, ps)
 
 
 @nb.njit(cache=True)

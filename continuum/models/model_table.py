@@ -12,8 +12,8 @@ max_abs_speed(q, p); signal_speeds(ql, qr, p) -> (s_left, s_right);
 abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength,
 bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
 strength) for at most one linearly degenerate field across an interface (HLLEM);
-dissipation_jump(ql, qr, p); hydrostatic_states(ql, qr, pl, pr) -> (changed, ql*, qr*, p*,
-thrust_l, thrust_r), the interface states and geometry the Riemann solver sees (wet/dry fronts,
+dissipation_jump(ql, qr, p); hydrostatic_states(ql, qr, pl, pr) -> (changed, ql*, qr*, B*,
+field*, thrust_l, thrust_r), the interface states and geometry the Riemann solver sees (wet/dry fronts,
 bed, width and rigid-base steps); to_reconstruction(q, p) / from_reconstruction(w, p);
 admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, q_old, q_half, p, dt, second) -> (q_new, volume removed);
 predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
@@ -134,15 +134,16 @@ def bed_jump(model, ql, qr, p):
 
 @nb.njit(cache=True)
 def hydrostatic_states(model, ql, qr, pl, pr):
-    """(changed, ql*, qr*, p*, thrust_l, thrust_r): the states and the one geometry the Riemann
-    solver sees at an interface whose sides have the parameter tuples pl, pr, and the thrust of
+    """(changed, ql*, qr*, B*, field*, thrust_l, thrust_r): the states and the one geometry (width,
+    model field) the Riemann solver sees at an interface whose sides have the parameter tuples
+    pl, pr, and the thrust of
     the geometry on each side, per unit length of channel (shallow water: hydrostatic
     reconstruction at bed and width steps; granular: rigid-base and width steps)."""
     if model == SHALLOW_WATER:
         return sw.hydrostatic_states(ql, qr, pl, pr)
     if model == GRANULAR:
         return gr.geometry_states(ql, qr, pl, pr)
-    return False, ql, qr, pl, _ZERO, _ZERO
+    return False, ql, qr, pl[P_WIDTH], pl[P_GEOMETRY], _ZERO, _ZERO
 
 
 @nb.njit(cache=True)

@@ -205,7 +205,7 @@ def _moved(q, b_star, width, w_star, g, h_dry):
 def hydrostatic_states(ql, qr, pl, pr):
     """Interface states on a common bed b* = max(b_l, b_r) and width B* = min(B_l, B_r) for a
     bed or width step: a lower or wider side's state is moved onto (b*, B*), the other is kept.
-    Returns (changed, ql*, qr*, p*, thrust_l, thrust_r); the Riemann solver then sees a flat bed
+    Returns (changed, ql*, qr*, B*, field*, thrust_l, thrust_r); the Riemann solver then sees a flat bed
     of one width, and each side gets the thrust of the step per unit length of channel,
     T = B M(q) - B* M(q*) in the momentum (M = hu^2/h + g h^2/2 per unit width).
 
@@ -230,7 +230,7 @@ def hydrostatic_states(ql, qr, pl, pr):
     wr = pr[P_WIDTH]
     zero = (0.0, 0.0, 0.0)
     if bl == br and wl == wr:
-        return False, ql, qr, pl, zero, zero
+        return False, ql, qr, wl, 0.0, zero, zero
     g = pl[P_GRAVITY]
     h_dry = pl[P_H_DRY]
     b_star = max(bl, br)
@@ -243,7 +243,7 @@ def hydrostatic_states(ql, qr, pl, pr):
         qr_star, tr = (max(qr[0], 0.0), qr[1], br), zero
     else:
         qr_star, tr = _moved(qr, b_star, wr, w_star, g, h_dry)
-    return True, ql_star, qr_star, pl if wl == w_star else pr, tl, tr
+    return True, ql_star, qr_star, w_star, 0.0, tl, tr
 
 
 @nb.njit(cache=True)
