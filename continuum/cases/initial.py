@@ -107,9 +107,38 @@ def sw_thacker(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
     return {"h": h, "u": u, "b": b}
 
 
+def sw_profile(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
+    """h, u (or the discharge Q = B h u through the whole section) and b as numbers or
+    piecewise-linear [[x, value], ...] tables (continuum.cases.geometry), sampled at the cell
+    centres; with ``eta`` instead of h, h = max(eta - b, 0)."""
+    from continuum.cases.geometry import Profile
+
+    lo, hi = float(x[0]), float(x[-1])
+
+    def field(name, default=None):
+        if name not in table:
+            if default is None:
+                raise CaseError(f"initial.{name} is missing; it is required for kind = 'profile'")
+            return np.full_like(x, default)
+        return Profile.parse(table[name], f"initial.{name}", lo, hi).at(x)
+
+    if ("h" in table) == ("eta" in table):
+        raise CaseError("initial: give exactly one of h and eta for kind = 'profile'")
+    if "u" in table and "discharge" in table:
+        raise CaseError("initial: give u or discharge for kind = 'profile', not both")
+    b = field("b", 0.0)
+    h = field("h") if "h" in table else np.maximum(field("eta") - b, 0.0)
+    if "discharge" in table:
+        width = np.asarray(params.get("width", 1.0), dtype=np.float64) * np.ones_like(x)
+        u = np.where(h > 0, field("discharge") / (width * np.where(h > 0, h, 1.0)), 0.0)
+    else:
+        u = field("u", 0.0)
+    return {"h": h, "u": u, "b": b}
+
+
 INITIAL_KINDS: dict[str, dict[str, Callable]] = {
     "shallow_water": {"riemann": sw_riemann, "leveque": sw_leveque, "simple_wave": sw_simple_wave,
-                      "lake_bump": sw_lake_bump, "thacker": sw_thacker},
+                      "lake_bump": sw_lake_bump, "thacker": sw_thacker, "profile": sw_profile},
 }
 
 

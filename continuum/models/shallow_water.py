@@ -257,17 +257,19 @@ def dissipation_jump(ql, qr, p):
 
 @nb.njit(cache=True)
 def to_reconstruction(q, p):
-    """Reconstruct (eta, u, b): eta is flat at rest, which keeps well-balancing; the velocity
+    """Reconstruct (eta, B u, b): eta is flat at rest, which keeps well-balancing; the velocity
     rather than the discharge, because near a shoreline a face depth can be far below the
     cell's, and a discharge reconstructed on its own then gives the face a velocity many
-    times any in the flow (thin jets running up a dry slope, and a collapsing time step)."""
-    return (q[0] + q[2], _velocity(q[0], q[1], p[P_H_DRY]), q[2])
+    times any in the flow (thin jets running up a dry slope, and a collapsing time step).
+    Times the cell's width B: across a contraction B u varies far less than u (B h u is
+    uniform in a steady flow and h varies little where the flow is subcritical)."""
+    return (q[0] + q[2], p[P_WIDTH] * _velocity(q[0], q[1], p[P_H_DRY]), q[2])
 
 
 @nb.njit(cache=True)
 def from_reconstruction(w, p):
     h = w[0] - w[2]
-    return (h, h * w[1], w[2])
+    return (h, h * (w[1] / p[P_WIDTH]), w[2])
 
 
 @nb.njit(cache=True)

@@ -187,6 +187,12 @@ Cheapest scheme reaching an L1 target (plot: `error_vs_time.png`):
 Wall times are single measurements on a shared machine: read them as ratios
 between schemes, not as absolute figures.
 """
+    if results.width is not None:
+        from continuum.verification.width import width_section
+
+        for name, table in results.width.items():
+            write_csv(table, out / f"width_{name}.csv", index=False)
+        text += "\n" + width_section(results.width)
     if results.granular_stress is not None or results.granular_convergence is not None:
         section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence,
                                          independent=results.granular_independent)

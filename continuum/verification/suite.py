@@ -16,6 +16,7 @@ from continuum.verification.shallow_water import (
     smooth_convergence,
 )
 from continuum.verification.wet_dry import dry_bed_step_errors, lake_at_rest_wet_dry, swashes_errors, thacker_errors
+from continuum.verification.width import width_checks
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class VerificationResults:
     granular_stress: pd.DataFrame | None = None
     granular_convergence: pd.DataFrame | None = None
     granular_independent: dict | None = None   # name -> DataFrame (granular_friction.independent_checks)
+    width: dict | None = None                  # name -> DataFrame (width.width_checks)
 
 
 def run_verification(quick: bool = False, progress=print) -> VerificationResults:
@@ -52,6 +54,7 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
     dry_step = dry_bed_step_errors(wd_cells)
     progress(f"verify: SWASHES dam breaks (Ritter, Stoker, over a bed step) at {wd_cells} cells")
     swashes = swashes_errors(wd_cells)
+    width = width_checks(quick, progress)
     progress("verify: granular model, stress matrix of extreme states")
     stress = (stress_matrix(d_over_h=(1e-4, 1e-2, 0.1), froude=(0.0, 10.0), slopes=(0.0, 45.0), phis=(10.0, 40.0),
                             orders=(1,)) if quick else stress_matrix())
@@ -60,4 +63,4 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
                              reference_cells=1600 if quick else 3200)
     independent = independent_checks(quick, progress)
     return VerificationResults(riemann, leveque, lake, conv, lakes, thacker, dry_step, swashes, stress, gconv,
-                               independent)
+                               independent, width)
