@@ -207,3 +207,11 @@ def test_uniform_boundary_lets_the_outgoing_waves_leave():
     imposed = np.abs(solve(_uniform_channel(2.0, 200, characteristic=False)).final("U") - ref).max()
     assert err < 1e-2 * amplitude
     assert imposed > 5 * err
+
+
+@pytest.mark.parametrize("path", sorted((Path(__file__).resolve().parents[3] / "cases").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_sanity_every_shipped_case_loads_with_its_geometry(path):
+    case = Case.from_toml(path)
+    geometry = case.cell_geometry(2)
+    assert geometry.shape == (case.grid.cells + 4, 2) and (geometry[:, 0] > 0).all()
