@@ -22,6 +22,7 @@ import numpy as np
 from continuum.errors import CaseError
 from continuum.cases.geometry import Profile, cell_geometry
 from continuum.cases.initial import INITIAL_KINDS
+from continuum.models.geometry import GEOMETRY_SLOTS
 from continuum.models.registry import ModelSpec, get_model
 from continuum.core.reconstruction import LIMITERS
 from continuum.core.riemann import SOLVERS
@@ -221,6 +222,9 @@ class Case:
         values = self.parameter_values
         p = self.spec.param_vector(values)
         xs = np.array([ghost_x, inner_x])
+        for slot, key in zip(GEOMETRY_SLOTS, self.spec.geometry or {}):
+            if key in self._profiles:   # the ghost's own geometry for its characteristic projector
+                p[slot] = float(self._profiles[key].at(np.array([ghost_x]))[0])
         prim = INITIAL_KINDS[self.model][self.initial["kind"]](xs, self.initial, self._values_at(xs))
         q, q_inner = self.spec.to_conserved(prim, p)
         q3 = bc.discharge if bc.discharge is not None else Sinusoid(float(q[2]))
