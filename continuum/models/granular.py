@@ -55,7 +55,7 @@ import math
 
 import numba as nb
 
-from continuum.models.geometry import N_PARAMS, P_GEOMETRY, P_WIDTH, with_geometry
+from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
 
 N_VARS = 3
 P_G = 0

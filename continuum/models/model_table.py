@@ -29,7 +29,7 @@ from __future__ import annotations
 import numba as nb
 
 from continuum.models import granular as gr
-from continuum.models.geometry import GEOMETRY_SLOTS, N_PARAMS, P_GEOMETRY, P_WIDTH, with_geometry  # noqa: F401
+from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
 
 from continuum.models import granular_waves as gw
 
