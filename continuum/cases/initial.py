@@ -107,9 +107,38 @@ def sw_thacker(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
     return {"h": h, "u": u, "b": b}
 
 
+def sw_profile(x: np.ndarray, table: Mapping, params: Mapping) -> dict:
+    """h, u (or the discharge Q = B h u through the whole section) and b as numbers or
+    piecewise-linear [[x, value], ...] tables (continuum.cases.geometry), sampled at the cell
+    centres; with ``eta`` instead of h, h = max(eta - b, 0)."""
+    from continuum.cases.geometry import Profile
+
+    lo, hi = float(x[0]), float(x[-1])
+
+    def field(name, default=None):
+        if name not in table:
+            if default is None:
+                raise CaseError(f"initial.{name} is missing; it is required for kind = 'profile'")
+            return np.full_like(x, default)
+        return Profile.parse(table[name], f"initial.{name}", lo, hi).at(x)
+
+    if ("h" in table) == ("eta" in table):
+        raise CaseError("initial: give exactly one of h and eta for kind = 'profile'")
+    if "u" in table and "discharge" in table:
+        raise CaseError("initial: give u or discharge for kind = 'profile', not both")
+    b = field("b", 0.0)
+    h = field("h") if "h" in table else np.maximum(field("eta") - b, 0.0)
+    if "discharge" in table:
+        width = np.asarray(params.get("width", 1.0), dtype=np.float64) * np.ones_like(x)
+        u = np.where(h > 0, field("discharge") / (width * np.where(h > 0, h, 1.0)), 0.0)
+    else:
+        u = field("u", 0.0)
+    return {"h": h, "u": u, "b": b}
+
+
 INITIAL_KINDS: dict[str, dict[str, Callable]] = {
     "shallow_water": {"riemann": sw_riemann, "leveque": sw_leveque, "simple_wave": sw_simple_wave,
-                      "lake_bump": sw_lake_bump, "thacker": sw_thacker},
+                      "lake_bump": sw_lake_bump, "thacker": sw_thacker, "profile": sw_profile},
 }
 
 
@@ -164,12 +193,17 @@ def _gr_finish(x, h, u, zb, c, params, where: str) -> dict:
     h_max = params["max_flow_depth"]
     if np.any(moving & (h > h_max)):
         raise CaseError(f"{where}.h = {float(h[moving].max())!r} m exceeds parameters.max_flow_depth = {h_max} m")
-    z_rigid = params.get("rigid_base", -1e30)
+    # the rigid base: a number or its point values at x (a [geometry] table)
+    z_rigid = np.asarray(params.get("rigid_base", -1e30), dtype=np.float64) * np.ones_like(x)
     eta = h + zb
-    if np.any(eta < z_rigid) or np.any(moving & (zb < z_rigid - 1e-12 * max(1.0, abs(z_rigid)))):
-        low = float(eta.min()) if np.any(eta < z_rigid) else float(zb[moving].min())
-        name = "free surface" if np.any(eta < z_rigid) else "bed under a moving layer"
-        raise CaseError(f"{where}: the {name} at {low!r} m lies below parameters.rigid_base = {z_rigid} m; "
+    tol = 1e-12 * np.maximum(1.0, np.abs(z_rigid))
+    below = (eta < z_rigid) | (moving & (zb < z_rigid - tol))
+    if np.any(below):
+        k = int(np.argmax(below))
+        name = "free surface" if eta[k] < z_rigid[k] else "bed under a moving layer"
+        low = float(eta[k]) if eta[k] < z_rigid[k] else float(zb[k])
+        raise CaseError(f"{where}: the {name} at {low!r} m lies below the rigid base z_rigid = {float(z_rigid[k])} m "
+                        f"at x = {float(x[k]):.6g} m (parameters.rigid_base or geometry.rigid_base); "
                         "allowed: material above the rigid base only")
     return {"h": h, "U": u, "z_b": zb, "C": c}
 

@@ -196,6 +196,12 @@ between schemes, not as absolute figures.
         if results.leveque_pyclaw is not None:
             write_csv(results.leveque_pyclaw, out / "leveque_pyclaw_errors.csv", index=False)
         text += "\n" + leveque_section(results.leveque_pyclaw, INSTALL_HINT)
+    if results.width is not None:
+        from continuum.verification.width import width_section
+
+        for name, table in results.width.items():
+            write_csv(table, out / f"width_{name}.csv", index=False)
+        text += "\n" + width_section(results.width)
     if results.granular_stress is not None or results.granular_convergence is not None:
         section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence,
                                          independent=results.granular_independent)

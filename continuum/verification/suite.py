@@ -19,6 +19,7 @@ from continuum.verification import pyclaw_oracle
 from continuum.verification.leveque import leveque_pyclaw_errors
 from continuum.verification.steady_bump import SCHEMES as BUMP_SCHEMES, steady_bump_errors
 from continuum.verification.wet_dry import dry_bed_step_errors, lake_at_rest_wet_dry, swashes_errors, thacker_errors
+from continuum.verification.width import width_checks
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,7 @@ class VerificationResults:
     granular_independent: dict | None = None   # name -> DataFrame (granular_friction.independent_checks)
     steady_bump: pd.DataFrame | None = None      # steady_bump.steady_bump_errors
     leveque_pyclaw: pd.DataFrame | None = None   # leveque.leveque_pyclaw_errors; None without clawpack
+    width: dict | None = None                  # name -> DataFrame (width.width_checks)
 
 
 def run_verification(quick: bool = False, progress=print) -> VerificationResults:
@@ -66,6 +68,7 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
         leveque_pyclaw = leveque_pyclaw_errors((200, 400, 800), reference_cells=3200 if quick else 6400)
     else:
         progress(f"verify: LeVeque against PyClaw skipped: {pyclaw_oracle.INSTALL_HINT}")
+    width = width_checks(quick, progress)
     progress("verify: granular model, stress matrix of extreme states")
     stress = (stress_matrix(d_over_h=(1e-4, 1e-2, 0.1), froude=(0.0, 10.0), slopes=(0.0, 45.0), phis=(10.0, 40.0),
                             orders=(1,)) if quick else stress_matrix())
@@ -74,4 +77,4 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
                              reference_cells=1600 if quick else 3200)
     independent = independent_checks(quick, progress)
     return VerificationResults(riemann, leveque, lake, conv, lakes, thacker, dry_step, swashes, stress, gconv,
-                               independent, bump, leveque_pyclaw)
+                               independent, bump, leveque_pyclaw, width)
