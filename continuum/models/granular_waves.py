@@ -179,56 +179,76 @@ def _eigvec(j, lam):
     return (v[0] / n, v[1] / n, v[2] / n)
 
 
+# Largest condition number of the eigenvector matrix R (unit columns) for which R |Lambda| R^-1
+# is used; above it the eigensystem is too close to defective for the decomposition to be
+# trusted in double precision (8 digits left) and |A| is bounded by rho I instead.
+COND_MAX = 1e8
+
+
 @nb.njit(cache=True)
-def _det3(c0, c1, c2):
-    return (c0[0] * (c1[1] * c2[2] - c1[2] * c2[1]) - c1[0] * (c0[1] * c2[2] - c0[2] * c2[1])
-            + c2[0] * (c0[1] * c1[2] - c0[2] * c1[1]))
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@nb.njit(cache=True)
+def eigensystem(q, p):
+    """(ok, (l0, l1, l2), (v0, v1, v2), (w0, w1, w2), det, cond) of A(q): unit right
+    eigenvectors v_k, and the rows w_k of det R^-1 (w0 = v1 x v2, ...), so that
+    R^-1 e = (w_k . e / det)_k.
+
+    ok is False where the eigenvalues are complex or coincide (relative gap below 1e-9) or
+    where cond(R) > COND_MAX. cond is the Frobenius condition number |R|_F |R^-1|_F
+    (|R|_F = sqrt 3 for unit columns), an upper bound of the 2-norm one and at most three
+    times it. The decision is on R's conditioning only: |A| = R |Lambda| R^-1 of a non-normal
+    A legitimately has a norm well above the spectral radius."""
+    j = _jac(q, p)
+    real, l0, l1, l2 = _cubic_roots(j)
+    lam = (l0, l1, l2)
+    z = (0.0, 0.0, 0.0)
+    scale = 0.0
+    for k in range(9):
+        scale = max(scale, abs(j[k]))
+    if not real or min(l1 - l0, l2 - l1) <= 1e-9 * scale:
+        return False, lam, (z, z, z), (z, z, z), 0.0, math.inf
+    v0 = _eigvec(j, l0)
+    v1 = _eigvec(j, l1)
+    v2 = _eigvec(j, l2)
+    w0 = _cross(v1, v2)
+    w1 = _cross(v2, v0)
+    w2 = _cross(v0, v1)
+    det = v0[0] * w0[0] + v0[1] * w0[1] + v0[2] * w0[2]
+    nw = 0.0
+    for w in (w0, w1, w2):
+        nw += w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    cond = math.sqrt(3.0 * nw) / abs(det) if det != 0.0 else math.inf
+    return cond <= COND_MAX, lam, (v0, v1, v2), (w0, w1, w2), det, cond
 
 
 @nb.njit(cache=True)
 def abs_matrix_times(q, dq, b, p):
-    """|A(q)| dq for the Osher/DOT solver, given the bed-step part b of the interface jump
-    (``bed_jump``: the same for every point of the path).
+    """|A(q)| dq = R |Lambda| R^-1 dq for the DOT Osher solver; b is the interface's bed-step
+    strength (``bed_jump``, along r_bed = (C*, 1, 0)).
 
-    The bed-step part b r_bed, r_bed = (C*, 1, 0), gets |lambda_mid| (zero at rest,
-    so a resting deposit is kept exactly, as the stationary field drops out in
-    shallow water); the remainder is multiplied by R |Lambda| R^-1 from the
-    numerical eigensystem of the same Jacobian. Where the eigensystem is complex
-    or degenerate, or so ill-conditioned that R |Lambda| R^-1 would amplify the
-    remainder beyond the spectral radius (compact layers, M -> 0, where the
-    closure depth is hypersensitive to M), |A| is bounded by the spectral radius
-    times the identity (Rusanov-like).
-    """
-    j = _jac(q, p)
-    real, l0, l1, l2 = _cubic_roots(j)
-    rb = (p[P_CSTAR], 1.0, 0.0)
-    e0 = dq[0] - b * rb[0]
-    e1 = dq[1] - b * rb[1]
-    e2 = dq[2] - b * rb[2]
-    lmid = abs(l1)
-    rho = max(abs(l0), abs(l2))
-    scale = 0.0
-    for k in range(9):
-        scale = max(scale, abs(j[k]))
-    if real and min(l1 - l0, l2 - l1) > 1e-9 * scale:
-        v0 = _eigvec(j, l0)
-        v1 = _eigvec(j, l1)
-        v2 = _eigvec(j, l2)
-        det = _det3(v0, v1, v2)
-        if abs(det) > 1e-8:
-            e = (e0, e1, e2)
-            c0 = _det3(e, v1, v2) / det
-            c1 = _det3(v0, e, v2) / det
-            c2 = _det3(v0, v1, e) / det
-            a0 = abs(l0) * c0
-            a1 = abs(l1) * c1
-            a2 = abs(l2) * c2
-            t0 = a0 * v0[0] + a1 * v1[0] + a2 * v2[0]
-            t1 = a0 * v0[1] + a1 * v1[1] + a2 * v2[1]
-            t2 = a0 * v0[2] + a1 * v1[2] + a2 * v2[2]
-            if max(abs(t0), abs(t1), abs(t2)) <= rho * max(abs(e0), abs(e1), abs(e2)):
-                return (t0 + lmid * b * rb[0], t1 + lmid * b * rb[1], t2 + lmid * b * rb[2])
-    return (rho * e0 + lmid * b * rb[0], rho * e1 + lmid * b * rb[1], rho * e2 + lmid * b * rb[2])
+    The whole jump goes through the eigen-decomposition, its bed part included. Only at rest
+    (q3 = 0, i.e. both ends of the interface at rest) is b r_bed left out: there it is the
+    stationary field (lambda = 0; friction balances the surface slope), so a resting
+    deposit of any shape gets no dissipation and stays exactly at rest. Where the
+    eigensystem fails ``eigensystem``'s test (complex, degenerate, cond(R) > COND_MAX)
+    |A| is bounded by the spectral radius times the identity (Rusanov-like)."""
+    e = (dq[0], dq[1], dq[2])
+    if q[2] == 0.0:
+        e = (dq[0] - b * p[P_CSTAR], dq[1] - b, dq[2])
+    ok, lam, v, w, det, cond = eigensystem(q, p)
+    if not ok:
+        rho = max(abs(lam[0]), abs(lam[2]))
+        return (rho * e[0], rho * e[1], rho * e[2])
+    t0 = t1 = t2 = 0.0
+    for k in range(3):
+        a = abs(lam[k]) * (w[k][0] * e[0] + w[k][1] * e[1] + w[k][2] * e[2]) / det
+        t0 += a * v[k][0]
+        t1 += a * v[k][1]
+        t2 += a * v[k][2]
+    return (t0, t1, t2)
 
 
 @nb.njit(cache=True)
