@@ -6,9 +6,12 @@ hot kernels on the interface pairs of solved runs.
 For every interface of every snapshot (cell averages, wall interfaces against their mirrored
 ghost included) it evaluates the two decisions ``continuum.core.riemann._osher`` takes:
 
-- momentum reversal (ql3 qr3 < 0): the interface gets Rusanov's dissipation;
-- the conditioning test of ``granular_waves.eigensystem`` at each of the three Gauss-Legendre
-  points of the path: a point that fails it gets rho I instead of R |Lambda| R^-1.
+- momentum reversal (ql3 qr3 < 0): the interface gets Rusanov's dissipation (splitting the
+  path at the momentum's zero instead was tried: the depth recovery's cusp h ~ |Q3|^(2/3)
+  there made the time step collapse in 4 stress states, d/h = 1e-3, Fr = 2, against walls);
+- the test of ``granular_waves.eigensystem`` at each Gauss-Legendre point of the path: a
+  point that fails it (complex or coinciding eigenvalues, cond(R) > COND_MAX) gets rho I
+  instead of R |Lambda| R^-1.
 
 Runs: the stress matrix's states (``granular.stress_case`` with the Osher solver) and the
 thesis cases (cases/granular_*.toml) solved with the Osher solver. The counts are of
@@ -31,13 +34,14 @@ from continuum.models.geometry import with_geometry
 from continuum.models.granular_waves import COND_MAX, eigensystem
 from continuum.verification.tables import md_table
 
-COUNTS = ("interfaces", "momentum_reversal", "complex_points", "ill_conditioned_points", "fallback_interfaces")
+COUNTS = ("interfaces", "gauss_points", "momentum_reversal", "complex_points", "ill_conditioned_points", "fallback_interfaces")
 CASES_DIR = Path(__file__).resolve().parents[2] / "cases"
 
 
 def path_fallbacks(ql, qr, p: tuple) -> tuple[bool, int, int]:
-    """(momentum reversal, Gauss-Legendre points of the path that get rho I because A has complex
-    or coinciding eigenvalues, points that get it because cond(R) > COND_MAX) for one interface.
+    """(momentum reversal: the interface gets Rusanov, Gauss-Legendre points of the path that get
+    rho I because A has complex or coinciding eigenvalues, points that get it because
+    cond(R) > COND_MAX) for one interface.
 
     A point whose three eigenvalues are all zero (a creeping layer clamped at the resting
     depth: A is nilpotent) is not counted: there rho I = 0 and R |Lambda| R^-1 = 0 agree."""
@@ -73,6 +77,7 @@ def interface_fallbacks(q: np.ndarray, p: tuple, geometry: np.ndarray, walls=(Tr
         out["momentum_reversal"] += rev
         out["complex_points"] += complex_
         out["ill_conditioned_points"] += ill
+        out["gauss_points"] += 0 if rev else 3
         out["fallback_interfaces"] += rev or complex_ + ill > 0
     return out
 
@@ -137,8 +142,9 @@ def osher_fallbacks(quick: bool = True, progress=None) -> pd.DataFrame:
     df = pd.concat([df, pd.DataFrame(totals)], ignore_index=True)
     n = df.interfaces.clip(lower=1)
     df["reversal_fraction"] = df.momentum_reversal / n
-    df["complex_fraction"] = df.complex_points / (3 * n)
-    df["ill_conditioned_fraction"] = df.ill_conditioned_points / (3 * n)
+    g = df.gauss_points.clip(lower=1)
+    df["complex_fraction"] = df.complex_points / g
+    df["ill_conditioned_fraction"] = df.ill_conditioned_points / g
     df["any_fallback_fraction"] = df.fallback_interfaces / n
     return df
 
@@ -146,11 +152,11 @@ def osher_fallbacks(quick: bool = True, progress=None) -> pd.DataFrame:
 def osher_section(df: pd.DataFrame) -> str:
     lines = ["## Granular DOT Osher: fallbacks", "",
              "Interfaces of solved Osher runs (order 1, every snapshot, wall interfaces included). "
-             f"Fallbacks: momentum reversal; rho I where A has complex or coinciding eigenvalues; rho I "
-             f"where cond(R) > {COND_MAX:g} (Frobenius).", ""]
+             "Fallbacks: Rusanov where the momentum changes sign; rho I where A has complex or "
+             f"coinciding eigenvalues, or where cond(R) > {COND_MAX:g} (Frobenius).", ""]
     for _, t in df[df.run.str.startswith("total")].iterrows():
         lines.append(f"- {t.run}: {int(t.interfaces)} interfaces; reversal {100 * t.reversal_fraction:.3g} %, "
                      f"complex {100 * t.complex_fraction:.3g} % and ill-conditioned "
-                     f"{100 * t.ill_conditioned_fraction:.3g} % of the Gauss points; any fallback at "
+                     f"{100 * t.ill_conditioned_fraction:.3g} % of the Gauss points; a fallback at "
                      f"{100 * t.any_fallback_fraction:.3g} % of the interfaces")
     return "\n".join(lines) + "\n\n" + md_table(df) + "\n"

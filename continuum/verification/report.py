@@ -206,5 +206,10 @@ between schemes, not as absolute figures.
         section = write_granular_section(out, stress=results.granular_stress, conv=results.granular_convergence,
                                          independent=results.granular_independent)
         text += "\n" + section.read_text()
+    if results.osher_fallbacks is not None:
+        from continuum.verification.osher_fallbacks import osher_section
+
+        write_csv(results.osher_fallbacks, out / "granular_osher_fallbacks.csv", index=False)
+        text += "\n" + osher_section(results.osher_fallbacks)
     write_text(out / "report.md", text)
     return out / "report.md"

@@ -9,6 +9,7 @@ import pandas as pd
 
 from continuum.verification.granular import self_convergence, stress_matrix
 from continuum.verification.granular_friction import independent_checks
+from continuum.verification.osher_fallbacks import osher_fallbacks
 from continuum.verification.shallow_water import (
     lake_at_rest,
     leveque_errors,
@@ -38,6 +39,7 @@ class VerificationResults:
     steady_bump: pd.DataFrame | None = None      # steady_bump.steady_bump_errors
     leveque_pyclaw: pd.DataFrame | None = None   # leveque.leveque_pyclaw_errors; None without clawpack
     width: dict | None = None                  # name -> DataFrame (width.width_checks)
+    osher_fallbacks: pd.DataFrame | None = None  # osher_fallbacks.osher_fallbacks
 
 
 def run_verification(quick: bool = False, progress=print) -> VerificationResults:
@@ -76,5 +78,7 @@ def run_verification(quick: bool = False, progress=print) -> VerificationResults
     gconv = self_convergence(cells=(100, 200, 400) if quick else (100, 200, 400, 800, 1600),
                              reference_cells=1600 if quick else 3200)
     independent = independent_checks(quick, progress)
+    progress("verify: granular DOT Osher, how often it leaves the eigen-decomposition")
+    fallbacks = osher_fallbacks(quick, progress)
     return VerificationResults(riemann, leveque, lake, conv, lakes, thacker, dry_step, swashes, stress, gconv,
-                               independent, bump, leveque_pyclaw, width)
+                               independent, bump, leveque_pyclaw, width, fallbacks)

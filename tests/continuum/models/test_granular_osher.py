@@ -88,3 +88,18 @@ def test_sanity_resting_deposit_gets_no_dissipation_from_its_bed_step(dam_break_
     b = 0.01
     dq = (p[1] * b, b, 0.0)
     assert abs_matrix_times(q, dq, b, p) == (0.0, 0.0, 0.0)
+
+
+def test_fallbacks_on_solved_stress_states_and_thesis_cases_below_1_percent():
+    """The counts `granflow continuum verify` reports (quick set). With the norm test instead of
+    the conditioning test the same runs fell back at 12 % of the interfaces (80 % in the
+    periodic uniform inflow)."""
+    from continuum.verification.osher_fallbacks import osher_fallbacks, osher_section
+
+    df = osher_fallbacks(quick=True)
+    total = df.set_index("run").loc["total"]
+    thesis = df.set_index("run").loc["total, thesis cases"]
+    assert total.interfaces > 4000
+    assert total.any_fallback_fraction < 0.01
+    assert thesis.any_fallback_fraction < 0.01
+    assert "Granular DOT Osher" in osher_section(df)
