@@ -47,6 +47,7 @@ def test_abs_matrix_equals_numpy_eigendecomposition(dam_break_states):
     qs, p = dam_break_states
     rng = np.random.default_rng(1)
     checked = 0
+    worst = 0.0
     for q in qs[rng.choice(len(qs), size=min(200, len(qs)), replace=False)]:
         q = tuple(float(v) for v in q)
         ok, lam, v, w, det, cond = eigensystem(q, p)
@@ -56,9 +57,10 @@ def test_abs_matrix_equals_numpy_eigendecomposition(dam_break_states):
         ref, cond_np = _numpy_abs(q, p, e)
         assert cond_np <= cond * (1 + 1e-6)           # the Frobenius estimate bounds the 2-norm one
         got = np.array(abs_matrix_times(q, tuple(e), 0.0, p))
-        assert np.linalg.norm(got - ref) <= 1e-8 * np.linalg.norm(ref) * max(1.0, cond_np / 1e4)
+        worst = max(worst, np.linalg.norm(got - ref) / np.linalg.norm(ref))
         checked += 1
     assert checked >= 50
+    assert worst <= 1e-8, worst
 
 
 def test_fallback_fraction_on_realistic_5_percent_jumps_below_1_percent(dam_break_states):
