@@ -53,6 +53,7 @@ def work(job: Path, ranks: int, analysis: dict, analysis_key: str) -> dict:
 def _run_and_analyse(job: Path, ranks: int, analysis: dict) -> dict:
     from dem.simulation.run import RunRecord, run_scene  # LAMMPS only inside the job's process
     from dem.simulation.scene import Scene
+    from workflows.jobs import code_version
 
     scene = Scene.from_toml(job / "scene.toml")
     run_dir = job / "run"
@@ -68,7 +69,7 @@ def _run_and_analyse(job: Path, ranks: int, analysis: dict) -> dict:
     state = {"status": "done", "verdict": record.verdict, "run_reason": record.reason,
              "run_wall_time": record.wall_time, "simulated_time": record.simulated_time,
              "steps": record.steps, "n_particles": record.n_particles, "n_frames": record.n_frames,
-             "run_reused": reused}
+             "run_reused": reused, "code": code_version()}
     if not record.particles:
         state.update(status="failed", reason=f"run verdict {record.verdict!r}: {record.reason}")
         return state

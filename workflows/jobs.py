@@ -31,6 +31,20 @@ def analysis_key(options: dict) -> str:
     return hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:12]
 
 
+def code_version() -> dict:
+    """The commit of the code that runs a job (and whether its tree had uncommitted changes):
+    recorded in job.json, so shipped data name the code that made them."""
+    def git(*args: str) -> str | None:
+        try:
+            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                                  check=True, timeout=30).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            return None
+    commit = git("rev-parse", "HEAD")
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": commit or "unknown", "dirty": bool(status) if status is not None else None}
+
+
 def job_state(job_dir: Path) -> dict:
     """{"status": "done" | "failed" | "pending", ...} from the job's files only."""
     marker = Path(job_dir) / "job.json"

@@ -83,13 +83,13 @@ def _provenance(src: Path, meta: dict, table, command: str | None, summary: dict
     versions = _versions()
     lammps = sorted({json.loads((src / "jobs" / j / "run" / "run.json").read_text()).get("lammps_version", "?")
                      for j in summary["shipped"]})
-    rows = ["| job | sweep values | verdict | particles | simulated time (s) | wall time (s) |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| job | sweep values | verdict | particles | simulated time (s) | wall time (s) | run by commit |",
+            "|---|---|---|---|---|---|---|"]
     points = meta.get("points", {})      # the sweep values of each job
     for _, r in table.iterrows():
         values = points.get(r["job"]) or {}
         rows.append(f"| {r['job']} | {_fmt_values(values)} | {r.get('verdict')} | {r.get('n_particles')} | "
-                    f"{_num(r.get('simulated_time'))} | {_num(r.get('wall_time'))} |")
+                    f"{_num(r.get('simulated_time'))} | {_num(r.get('wall_time'))} | {_run_commit(src, r['job'])} |")
     dirty = _git("status", "--porcelain")
     uname = platform.uname()
     return "\n".join([
@@ -97,7 +97,7 @@ def _provenance(src: Path, meta: dict, table, command: str | None, summary: dict
         "",
         f"- Written by: `{command or 'granflow campaign ship'}` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
         f"- Campaign folder: `{src}`; sweep: `{json.dumps(meta.get('sweep', {}))}`",
-        f"- Commit: `{_git('rev-parse', 'HEAD')}`" + (" (with uncommitted changes)" if dirty and dirty != "unknown"
+        f"- Commit of the shipping code: `{_git('rev-parse', 'HEAD')}`" + (" (with uncommitted changes)" if dirty and dirty != "unknown"
                                                       else ""),
         f"- LAMMPS: {', '.join(lammps) or 'n/a'}; versions: "
         + ", ".join(f"{k} {v}" for k, v in versions.items()),
@@ -115,6 +115,14 @@ def _provenance(src: Path, meta: dict, table, command: str | None, summary: dict
         *rows,
         "",
     ])
+
+
+def _run_commit(src: Path, jid: str) -> str:
+    """The commit of the code that ran a job (job.json's ``code``; jobs of older versions: unknown)."""
+    code = job_state(src / "jobs" / jid).get("code") or {}
+    commit = code.get("commit", "unknown")
+    return f"`{commit[:12]}`" + (" (uncommitted changes)" if code.get("dirty") else "") if commit != "unknown" \
+        else "not recorded"
 
 
 def _fmt_values(values: dict) -> str:

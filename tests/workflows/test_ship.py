@@ -54,8 +54,15 @@ def test_ship_copies_products_with_provenance(campaign_file, tmp_path):
     table = pd.read_csv(dest / "results.csv")
     assert sorted(table["job"]) == sorted(summary["shipped"])
     prov = (dest / "PROVENANCE.md").read_text()
-    for needle in ("granflow campaign ship X --to Y", "Commit:", "LAMMPS:", "lammps ", "cores", "wall time"):
+    for needle in ("granflow campaign ship X --to Y", "Commit of the shipping code:", "LAMMPS:", "lammps ", "cores",
+                   "wall time", "run by commit"):
         assert needle in prov
+    # each job names the commit that ran it: this checkout's HEAD, as git itself says
+    import subprocess
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    for jid in summary["shipped"]:
+        code = json.loads((dest / "jobs" / jid / "job.json").read_text())["code"]
+        assert code["commit"] == head and f"`{head[:12]}`" in prov
     assert not list(dest.rglob("*.tmp*")) and not list(dest.rglob("particles.h5"))
 
 
