@@ -162,7 +162,9 @@ def _climbed_depth(h, hu, u, db, g):
     monotonically (above the root for subcritical, below it for supercritical flow)."""
     q2 = hu * hu
     energy = 0.5 * u * u + g * (h - db)
-    if energy <= 0.0:
+    # A climb that leaves (next to) no energy cannot be made: also where the energy is so small
+    # that d^2 below would underflow (hu ~ 1e-161 onto a step as high as the depth: 0/0).
+    if energy <= 1e-12 * g * h:
         return -1.0
     d_crit = (q2 / g) ** (1.0 / 3.0)
     if 1.5 * g * d_crit > energy:
@@ -172,6 +174,8 @@ def _climbed_depth(h, hu, u, db, g):
     else:
         d = abs(hu) / math.sqrt(2.0 * energy)
     for _ in range(60):
+        if d * d * d == 0.0:
+            return -1.0
         f = g * d + 0.5 * q2 / (d * d) - energy
         slope = g - q2 / (d * d * d)
         if slope == 0.0:

@@ -50,6 +50,18 @@ def test_sanity_bed_step_keeps_one_mass_flux_per_face(solver, ql, qr):
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
+def test_a_bed_step_as_high_as_a_nearly_still_depth_does_not_divide_by_zero(solver):
+    """The example hypothesis found (CI, 2026-12-15): 0.25 m of water with hu = 3.5e-162 next
+    to a bed 0.25 m higher. Climbing it leaves no energy, and d^2 underflowed to 0 (0/0 in
+    the climb's Newton step); the climb is refused and the state is moved hydrostatically."""
+    ql, qr = (1.0, 0.0, 0.25), (0.25, 3.530633713779934e-162, 0.0)
+    dm, dp, s = _fl(solver, ql, qr)
+    assert np.all(np.isfinite(dm)) and np.all(np.isfinite(dp)) and np.isfinite(s)
+    assert dm[0] + dp[0] == pytest.approx(qr[1] - ql[1], abs=1e-10)
+    assert dm[2] == 0.0 and dp[2] == 0.0
+
+
+@pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("h_l,u_l,step", [(1.0, 0.5, 0.2), (2.0, 1.0, 0.5), (1.0, -0.8, 0.1), (0.7, 0.3, -0.2)])
 def test_steady_subcritical_flow_over_a_step_gives_no_fluctuation(solver, h_l, u_l, step):
     """The exact stationary wave of a bed step (same discharge and energy on both sides,
