@@ -19,6 +19,7 @@ from continuum.models.closures import Closure
 from continuum.models.registry import GRANULAR, _gr_params
 from continuum.core.riemann import SOLVERS, fluctuations, path_jump
 from continuum.core.solver import solve
+from flux_jacobian import finite_difference_jacobian
 
 ROOT = Path(__file__).resolve().parents[3]
 CL = Closure()
@@ -83,13 +84,7 @@ def test_jacobian_matches_finite_differences_of_flux_and_ncp(state):
     q = np.array(conserved(h, u, zb)[0])
     a = np.zeros((3, 3))
     gw.jacobian(q, P, a)
-    fd = np.zeros((3, 3))
-    for j in range(3):
-        eps = 1e-7 * max(abs(q[j]), 1e-3)
-        e = np.zeros(3)
-        e[j] = eps
-        fd[:, j] = (np.array(gr.flux(tuple(q + e), P)) - np.array(gr.flux(tuple(q - e), P))) / (2 * eps)
-        fd[:, j] += np.array(gr.ncp(tuple(q), tuple(e / eps), P))
+    fd = finite_difference_jacobian(q, P)
     assert np.abs(a - fd).max() <= 1e-5 * np.abs(a).max()
 
 

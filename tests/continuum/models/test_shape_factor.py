@@ -17,6 +17,7 @@ from continuum.models import granular_waves as gw
 from continuum.models.closures import Closure
 from continuum.models.registry import GRANULAR, _gr_params
 from continuum.models.shape_factor import AlphaLaw
+from flux_jacobian import finite_difference_jacobian
 
 # a steep law (alpha falls from 1 to 0.5 within a few % of dilation): the d alpha/dC terms matter
 STEEP = Closure(alpha_law=AlphaLaw(alpha_flow=0.5, dilation_scale=0.03))
@@ -64,13 +65,7 @@ def test_jacobian_with_alpha_of_c_matches_finite_differences_of_the_flux(state):
     q = np.array([c * h + STEEP.c_star * zb, h + zb, float(STEEP.alpha(c)) * c * h * u])
     a = np.zeros((3, 3))
     gw.jacobian(q, P_STEEP, a)
-    fd = np.zeros((3, 3))
-    for j in range(3):
-        eps = 1e-7 * max(abs(q[j]), 1e-3)
-        e = np.zeros(3)
-        e[j] = eps
-        fd[:, j] = (np.array(gr.flux(tuple(q + e), P_STEEP)) - np.array(gr.flux(tuple(q - e), P_STEEP))) / (2 * eps)
-        fd[:, j] += np.array(gr.ncp(tuple(q), tuple(e / eps), P_STEEP))
+    fd = finite_difference_jacobian(q, P_STEEP)
     assert np.abs(a - fd).max() <= 1e-5 * np.abs(a).max()
 
 
