@@ -265,15 +265,17 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
         qn, lost = mt.source_step(model, qn, q0, q_half, p_i, dt, second)
         removed += lost * p_i[mt.P_WIDTH]
-        _store(q_new, i, qn)
         p_new = p_i
         if model == mt.GRANULAR and geometry.shape[1] > EVOLVING_FIELD:
             # an evolving geometry field (the erosion law's static bed): column 2 its floor,
-            # column 3 its new value (the solver copies it to column 1 when it accepts the step)
-            z_new = mt.bed_update(model, qn, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx,
-                                  geometry[i, FIELD_FLOOR])
+            # column 3 its new value (the solver copies it to column 1 when it accepts the step);
+            # grains it buries stop, so it may lower Q3
+            z_new, q3_new = mt.bed_update(model, qn, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx,
+                                          geometry[i, FIELD_FLOOR])
+            qn = (qn[0], qn[1], q3_new)
             geometry[i, EVOLVING_FIELD] = z_new
             p_new = mt.with_geometry(p, geometry[i, 0], z_new)
+        _store(q_new, i, qn)
         if bad < 0:
             if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
                     or not mt.admissible(model, qn, p_new):

@@ -76,6 +76,8 @@ P_SINPHI_S = 14    # sin of the static (start) friction angle: decides whether r
 P_GX = 15          # g sin(theta): gravity along an inclined plane (x along it; P_G is then g cos(theta))
 P_ALPHA_SCALE = 16  # dilation scale delta of the shape-factor law alpha(C) (0: alpha = P_ALPHA, constant)
 P_EROSION_SPEED = 17  # v_e [m/s] of the erosion law (continuum.models.granular_erosion; 0: no law)
+P_DEPOSITION_SPEED = 18  # v_d [m/s] of its deposition rate (0: deposition only where the closure's layer ends)
+P_STOP_DEPTH = 19  # L [m] of the thickness-dependent dynamic friction mu(h) (granular_friction; 0: constant sin(phi))
 # 18-21 free; P_WIDTH (22) and P_ZRIGID (23) are the cell's geometry (continuum.models.geometry)
 
 # A cell slower than this counts as at rest for the reconstruction (it is not reconstructed,

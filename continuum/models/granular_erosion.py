@@ -3,10 +3,11 @@
 The static-bed surface z_s(x, t) >= z_rigid(x) is the floor of the flowing layer: it sits in
 the cell's geometry slot (P_GEOMETRY, where the rigid base sits without the law), so the depth
 recovery caps the flowing depth at eta - z_s and the Riemann solvers treat a step of z_s
-between two cells as they treat a rigid-base step (``granular.geometry_states``). The state Q
-is not touched: the bed is already counted in Q = (C h + C* z_b, h + z_b, alpha C h U), so
+between two cells as they treat a rigid-base step (``granular.geometry_states``). Erosion does not
+touch the state Q: the bed is already counted in Q = (C h + C* z_b, h + z_b, alpha C h U), so
 moving the interface conserves the solids (Q1), the mixture (Q2) and the momentum (Q3)
-exactly; the grains it mobilises start at rest (momentum shared with more solids: U drops).
+exactly; the grains it mobilises start at rest (momentum shared with more solids: U drops). The
+deposition rate is the one exception: grains it buries leave the flow with their momentum.
 
 Law (docs/granular-model.md, "Erosion and deposition"), per cell and step, after the friction:
 
@@ -18,8 +19,15 @@ Law (docs/granular-model.md, "Erosion and deposition"), per cell and step, after
       dz_s/dt = -v_e max(s - mu_s, 0)
 
   (v_e = ``erosion_speed`` [m/s]), explicit, clipped at the rigid base;
-- **deposition**: where the closure's flowing layer is shallower than the column above z_s
-  (z_b > z_s), the material below it is static: z_s rises to z_b; a cell at rest (its
+- **deposition rate** under a moving layer whose drive is below its dynamic friction
+  mu = sin(phi) (it decelerates):
+
+      dz_s/dt = v_d max(mu - s, 0)
+
+  (v_d = ``deposition_speed`` [m/s], 0: off); the grains it buries stop, so the layer above
+  keeps its velocity and Q3 drops by the buried share (momentum passed to the bed);
+- **deposition** by the closure: where the closure's flowing layer is shallower than the column
+  above z_s (z_b > z_s), the material below it is static: z_s rises to z_b; a cell at rest (its
   momentum friction brought to zero, or never moving) re-forms the static bed under its
   resting layer, z_s = eta - h_r; z_s never lies above eta - h_r.
 """
@@ -27,30 +35,54 @@ from __future__ import annotations
 
 import numba as nb
 
-from continuum.models.geometry import P_GEOMETRY, with_geometry
-from continuum.models.granular import P_EROSION_SPEED, P_G, P_GX, P_HREST, P_SINPHI_S, _recover
+from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
+from continuum.models.granular import (
+    P_DEPOSITION_SPEED,
+    P_EROSION_SPEED,
+    P_G,
+    P_GX,
+    P_HREST,
+    P_SINPHI,
+    P_SINPHI_S,
+    _recover,
+    alpha_of_c,
+)
 
 
 @nb.njit(cache=True)
 def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor):
-    """z_s after one step: q_new the cell after the friction and arrest, q_minus / q_plus its
-    neighbours at the start of the step (their surfaces give the slope); p carries the cell's
-    current z_s; floor = z_rigid."""
+    """(z_s, Q3) after one step: q_new the cell after the friction and arrest, q_minus / q_plus
+    its neighbours at the start of the step (their surfaces give the slope); p carries the
+    cell's current z_s; floor = z_rigid. Q3 changes only where the deposition rate buries part
+    of the flowing layer: the buried grains stop, so the layer keeps its velocity, not its
+    momentum."""
     z = p[P_GEOMETRY]
     top = q_new[1] - p[P_HREST]          # the static bed lies below the resting layer
     if q_new[2] == 0.0:
-        return max(floor, top)           # at rest: the static bed re-forms under the resting layer
+        return max(floor, top), 0.0      # at rest: the static bed re-forms under the resting layer
     h, w, regime = _recover(q_new, p)
     z_b = q_new[1] - h
     z_new = z
     s = 1.0 if q_new[2] > 0.0 else -1.0
     drive = s * (p[P_GX] / p[P_G] - (q_plus[1] - q_minus[1]) / (2.0 * dx))
     excess = drive - p[P_SINPHI_S]
+    deficit = p[P_SINPHI] - drive
     if excess > 0.0:
         z_new = z - dt * p[P_EROSION_SPEED] * excess
+    elif deficit > 0.0:
+        z_new = z + dt * p[P_DEPOSITION_SPEED] * deficit
     if z_b > z:
-        z_new = z_b                      # the closure's layer does not reach z_s: deposition
-    return max(floor, min(z_new, top))
+        z_new = max(z_new, z_b)          # the closure's layer does not reach z_s: deposition
+    z_new = max(floor, min(z_new, top))
+    if z_new <= z_b or z_new <= z:
+        return z_new, q_new[2]
+    # the rate buried the lowest part of the flowing layer: its grains stop on the bed and take
+    # their momentum with them (the layer above keeps U; the momentum goes to the bed, a sink
+    # like the friction's, so it never reverses the flow)
+    p_new = with_geometry(p, p[P_WIDTH], z_new)
+    h_new, w_new, regime_new = _recover(q_new, p_new)
+    keep = alpha_of_c(w_new / h_new, p_new) * w_new / (alpha_of_c(w / h, p) * w)
+    return z_new, q_new[2] * min(max(keep, 0.0), 1.0)
 
 
 @nb.njit(cache=True)

@@ -17,10 +17,25 @@ from continuum.models.granular import (
     P_KAPPA,
     P_SINPHI,
     P_SINPHI_S,
+    P_STOP_DEPTH,
     P_WEPS,
     _depth_cap,
     _recover,
 )
+
+
+@nb.njit(cache=True)
+def sliding_friction(q, p):
+    """The dynamic friction coefficient of a moving state q: sin(phi), or with a stop depth L
+    (``stop_depth``) mu(h) = sin(phi) + (sin(phi_s) - sin(phi)) L / (L + h), the thickness
+    dependence Pouliquen (1999) measured for the layers flows leave on rough inclines: thick
+    layers slide at the stop angle, thin ones need nearly the start angle. A layer on a bed at
+    slope s between the angles keeps moving only if thicker than h_stop = L (mu_s - s) / (s - mu)."""
+    depth = p[P_STOP_DEPTH]
+    if depth <= 0.0:
+        return p[P_SINPHI]
+    h, w, regime = _recover(q, p)
+    return p[P_SINPHI] + (p[P_SINPHI_S] - p[P_SINPHI]) * depth / (depth + h)
 
 
 @nb.njit(cache=True)
@@ -99,7 +114,7 @@ def predictor_source(q_before, q_after, p, dt):
     if m1 == 0.0:
         return (q_after[0], q_after[1], 0.0)
     c = dt * p[P_G]
-    brake = c * p[P_SINPHI] * w
+    brake = c * sliding_friction(q_before, p) * w
     if m0 * m1 > 0.0 and brake < abs(m1):
         return (q_after[0], q_after[1], m1 - brake if m1 > 0.0 else m1 + brake)
     if m1 * m0 >= 0.0 and abs(m1) <= abs(m0):
@@ -138,7 +153,7 @@ def _plane_step(q, q_old, p, dt):
         s = 1.0 if q3 > 0.0 else -1.0
     else:
         s = 1.0 if gx > 0.0 else -1.0
-    a = gx * s - gn * p[P_SINPHI]
+    a = gx * s - gn * sliding_friction(q, p)
     if a <= 0.0:
         x = _friction((q[0], q[1], abs(q3)), p, dt, -a / gn)
         return s * x if q3 != 0.0 else 0.0
@@ -202,13 +217,14 @@ def source_step_split(q, q_old, q_half, p, dt, second):
             if second and q_half[2] * q3 > 0.0:
                 h_half, w_half, regime_half = _recover(q_half, p)
                 h, w, regime = _recover(qd, p)
-                brake = dt * p[P_G] * p[P_SINPHI] * w_half
+                brake = dt * p[P_G] * sliding_friction(q_half, p) * w_half
                 if regime_half == regime and brake < 0.5 * abs(q3):
                     x = abs(q3) - brake
             if x < 0.0:
                 # first order, or the layer changes regime within the step (starts, stops,
                 # reaches the rigid base): W depends on the momentum there, implicitly
-                x = _friction(qd, p, dt, p[P_SINPHI])
+                # (a stop depth's mu(h) from the state before the friction: explicit in h)
+                x = _friction(qd, p, dt, sliding_friction(qd, p))
         q3 = x if q3 > 0.0 else -x
     if q3 != 0.0:
         h, w, regime = _recover((q1, q2, q3), p)

@@ -130,6 +130,13 @@ GRANULAR_DEFAULTS = {
     # m/s, velocity scale v_e of the erosion law at the static/flowing interface
     # (continuum.models.granular_erosion); 0: no law, the flowing depth is capped by the rigid base
     "erosion_speed": 0.0,
+    # m/s, velocity scale v_d of its deposition rate where a moving layer's drive is below its
+    # dynamic friction (needs the erosion law); 0: deposition only where the closure's layer ends
+    "deposition_speed": 0.0,
+    # grain diameters, depth scale L of the dynamic friction's thickness dependence
+    # mu(h) = sin(phi) + (sin(phi_start) - sin(phi)) L / (L + h) (continuum.models.granular_friction);
+    # 0: constant sin(phi)
+    "stop_depth": 0.0,
 }
 EROSION_SPEED_MAX = 100.0   # m/s: beyond any granular flow's speed, a typo
 
@@ -159,6 +166,8 @@ def _gr_params(values: Mapping[str, float]) -> np.ndarray:
     p[gr.P_KAPPA] = values["d"] / (values["e1"] * np.sqrt(g))
     p[gr.P_RELATION] = 0.0
     p[ge.P_EROSION_SPEED] = values.get("erosion_speed", 0.0)
+    p[ge.P_DEPOSITION_SPEED] = values.get("deposition_speed", 0.0)
+    p[gr.P_STOP_DEPTH] = values.get("stop_depth", 0.0) * values["d"]
     p[gr.P_ZRIGID] = values["rigid_base"]   # the geometry slots: per cell in a run
     p[gr.P_WIDTH] = 1.0
     # a layer holding less solids than half the resting layer counts as empty (arrest limit 2)
@@ -184,6 +193,17 @@ def _gr_check_params(values: Mapping[str, float]) -> None:
     if not 0.0 <= v_e < EROSION_SPEED_MAX:
         raise CaseError(f"parameters.erosion_speed = {v_e!r} m/s is outside the allowed range "
                         f"[0, {EROSION_SPEED_MAX:g}) (0: no erosion law)")
+    v_d = values.get("deposition_speed", 0.0)
+    if not 0.0 <= v_d < EROSION_SPEED_MAX:
+        raise CaseError(f"parameters.deposition_speed = {v_d!r} m/s is outside the allowed range "
+                        f"[0, {EROSION_SPEED_MAX:g}) (0: no deposition rate)")
+    if v_d > 0.0 and not v_e > 0.0:
+        raise CaseError(f"parameters.deposition_speed = {v_d!r} m/s needs the erosion law "
+                        "(parameters.erosion_speed > 0): the rate moves its static bed")
+    depth = values.get("stop_depth", 0.0)
+    if not 0.0 <= depth < 1e6:
+        raise CaseError(f"parameters.stop_depth = {depth!r} grain diameters is outside the allowed range "
+                        "[0, 1e6) (0: a dynamic friction independent of the depth)")
     h_r = values["rest_layer"] * values["d"]
     if not values["max_flow_depth"] > h_r:
         raise CaseError(f"parameters.max_flow_depth = {values['max_flow_depth']!r} m must exceed the resting "

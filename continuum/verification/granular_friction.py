@@ -9,7 +9,8 @@ but the bed's, so its momentum obeys the ODE
 
     dQ3/dt = g W(Q3) (s - sin(phi)),   W(Q3) = C* h - M,   h = (|Q3| d / (E1 sqrt(g) M))^(2/3)
 
-(M = C* Q2 - Q1 is constant: Q1 and Q2 have no divergence). scipy's ``solve_ivp`` gives it to
+(M = C* Q2 - Q1 is constant: Q1 and Q2 have no divergence; with a stop depth L, sin(phi) becomes
+mu(h) = sin(phi) + (sin(phi_s) - sin(phi)) L / (L + h)). scipy's ``solve_ivp`` gives it to
 1e-12; the solver's error at a fixed grid against the CFL number is its error in time.
 """
 from __future__ import annotations
@@ -37,9 +38,9 @@ def with_uniform_ghosts(case: Case) -> Case:
 
 def decelerating_case(cfl: float, order: int, t_end: float = 0.1, slope_deg: float = 10.0, phi: float = 20.0,
                       h: float = 0.05, u: float = 0.5, cells: int = 8, solver: str = "hllem",
-                      phi_start: float = 0.0) -> Case:
+                      phi_start: float = 0.0, stop_depth: float = 0.0) -> Case:
     """Uniform flow h, U on a bed at slope_deg (< phi: it decelerates), Q3 extrapolated at both ends;
-    U = 0: the material at rest on that bed."""
+    U = 0: the material at rest on that bed. stop_depth [grains]: the depth scale of mu(h)."""
     length = 0.1
     return with_uniform_ghosts(Case.from_dict({
         "model": "granular", "name": "decelerating uniform flow",
@@ -48,7 +49,7 @@ def decelerating_case(cfl: float, order: int, t_end: float = 0.1, slope_deg: flo
         "numerics": {"solver": solver, "order": order, "cfl": cfl},
         "boundary": {"left": "transmissive", "right": "transmissive"},
         "run": {"t_end": t_end, "snapshots": 1, "max_steps": 1_000_000},
-        "parameters": {"phi_start": phi_start}, "closure": {"phi": phi}}))
+        "parameters": {"phi_start": phi_start, "stop_depth": stop_depth}, "closure": {"phi": phi}}))
 
 
 def decelerating_ode(case: Case) -> float:
@@ -61,13 +62,20 @@ def decelerating_ode(case: Case) -> float:
     conc = float(cl.concentration(np.array([h0]), np.array([u0]))[0])
     m = (cl.c_star - conc) * h0
     kappa = cl.d / (cl.e1 * math.sqrt(cl.g))
-    drive = cl.g * (math.sin(math.radians(slope)) - cl.sin_phi)
+    v = case.parameter_values
+    mu_s = math.sin(math.radians(max(v.get("phi_start", 0.0), v["phi"])))
+    length = v.get("stop_depth", 0.0) * cl.d
 
     def depth(q3):
         return (kappa * abs(q3) / m) ** (2.0 / 3.0)
 
+    def friction(h):
+        # sin(phi), or the depth-dependent mu(h) = sin(phi) + (sin(phi_s) - sin(phi)) L / (L + h)
+        return cl.sin_phi + (mu_s - cl.sin_phi) * length / (length + h)
+
     def rhs(t, y):
-        return [drive * (cl.c_star * depth(y[0]) - m)]
+        h = depth(y[0])
+        return [cl.g * (math.sin(math.radians(slope)) - friction(h)) * (cl.c_star * h - m)]
 
     q30 = float(cl.alpha(conc)) * conc * h0 * u0
     sol = solve_ivp(rhs, (0.0, case.t_end), [q30], method="DOP853", rtol=1e-12, atol=1e-16)
@@ -180,8 +188,8 @@ def mangeney_errors(cells=(200, 400, 800), orders=(1, 2), solver="hllem") -> pd.
 def independent_checks(quick: bool = False, progress=print) -> dict:
     """The granular checks against answers from outside the code, and the dam break's sensitivity
     to its regularisation, as the verify report shows them (name -> DataFrame)."""
-    from continuum.verification.granular_sensitivity import (alpha_law_sensitivity, erosion_sensitivity,
-                                                            regularisation_sensitivity)
+    from continuum.verification.granular_sensitivity import (alpha_law_sensitivity, deposition_scan,
+                                                            erosion_sensitivity, regularisation_sensitivity)
 
     progress("verify: granular friction against the scipy ODE of a decelerating uniform flow")
     ode = decelerating_flow_errors(cfls=(0.8, 0.4, 0.2) if quick else (0.8, 0.4, 0.2, 0.1))
@@ -195,5 +203,7 @@ def independent_checks(quick: bool = False, progress=print) -> dict:
     alpha = alpha_law_sensitivity(cells=150 if quick else 300, progress=None)
     progress("verify: erodible dam break (erosion law), sensitivity to the regularisation, both orders")
     erosion = {f"erosion_order{o}": erosion_sensitivity(cells=150 if quick else 300, order=o) for o in (1, 2)}
+    progress("verify: dam break with start/stop hysteresis and a deposition rate, the deposit's angle")
+    deposition = {f"deposition_order{o}": deposition_scan(cells=150 if quick else 300, order=o) for o in (1, 2)}
     return {"ode": ode, "smooth": smooth, "mangeney": mangeney, "sensitivity": sens, "alpha_law": alpha,
-            **erosion}
+            **erosion, **deposition}

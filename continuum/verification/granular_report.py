@@ -107,6 +107,16 @@ for _o in (1, 2):
         ["variant", "largest_erosion_m", "largest_speed_m_s", "largest_body_speed_m_s", "kinetic_rest_from_s",
          "deposit_slope_deg", "largest_final_speed_m_s", "change_largest_erosion_m", "change_largest_speed_m_s",
          "change_largest_body_speed_m_s", "change_kinetic_rest_from_s", "change_deposit_slope_deg"])
+    _INDEPENDENT[f"deposition_order{_o}"] = (
+        f"Dam break with start/stop hysteresis and a deposition rate (cases/granular_dam_break_hysteresis.toml, "
+        f"HLLEM order {_o}, 15 s): the deposit's slope [deg] against the surface angles between which it must lie "
+        "(the friction is sin(angle): at rest up to tan(slope) = sin(phi_start), decelerating below "
+        "tan(slope) = sin(phi)), against the deposition rate, the static angle and the regularisation; the time "
+        "after which the kinetic energy stays below 1e-4 of its peak [s], the largest speed at the end [m/s]:",
+        ["variant", "deposit_slope_deg", "stop_surface_angle_deg", "start_surface_angle_deg",
+         "deposit_between_angles", "largest_erosion_m", "largest_speed_m_s", "kinetic_rest_from_s",
+         "largest_final_speed_m_s", "change_largest_erosion_m", "change_largest_speed_m_s",
+         "change_deposit_slope_deg"])
 
 
 def _independent_parts(out: Path, independent: dict) -> list[str]:

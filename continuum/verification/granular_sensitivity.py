@@ -5,6 +5,7 @@ depth, and the rigid base. ``granflow continuum verify`` reports the table.
     t = regularisation_sensitivity()    # one row per variant: erosion, peak speed, rest time, slope
     t = alpha_law_sensitivity()         # the same against the shape-factor law alpha(C)
     t = erosion_sensitivity(order=1)    # the same with the erosion law (granular_dam_break_erodible.toml)
+    t = deposition_scan(order=1)        # the deposit against the deposition rate and the static angle
 
 Each variant changes one value by a factor of 10 (or moves the rigid base) from the shipped
 case; ``relative_change`` columns are against the baseline row. The issue's requirement is
@@ -23,6 +24,7 @@ from continuum.core.solver import solve
 
 CASE = Path(__file__).resolve().parents[2] / "cases" / "granular_dam_break.toml"
 EROSION_CASE = CASE.with_name("granular_dam_break_erodible.toml")
+HYSTERESIS_CASE = CASE.with_name("granular_dam_break_hysteresis.toml")
 
 # (label, [parameters] changes); the baseline is the shipped case (rigid base at z = 0)
 VARIANTS = (
@@ -66,6 +68,25 @@ EROSION_VARIANTS = (
     ("rigid base at -1 m", {"rigid_base": -1.0}),
     ("rigid base at 0.9 m (reached)", {"rigid_base": 0.9}),
 )
+# the erodible dam break of a material with start/stop hysteresis (phi 20, phi_start 25 deg) and a
+# deposition rate (cases/granular_dam_break_hysteresis.toml): the deposit against the rate v_d and
+# the static angle, then the regularisation at the shipped v_d
+DEPOSITION_VARIANTS = (
+    ("shipped: phi_start 25 deg, deposition_speed 10 m/s, stop_depth 2 grains", {}),
+    ("stop_depth 0 (dynamic friction independent of the depth)", {"stop_depth": 0.0}),
+    ("stop_depth 4 grains", {"stop_depth": 4.0}),
+    ("deposition_speed 0 (deposition only where the closure's layer ends)", {"deposition_speed": 0.0}),
+    ("deposition_speed 1 m/s", {"deposition_speed": 1.0}),
+    ("deposition_speed 3 m/s", {"deposition_speed": 3.0}),
+    ("deposition_speed 30 m/s", {"deposition_speed": 30.0}),
+    ("phi_start 22 deg", {"phi_start": 22.0}),
+    ("no hysteresis (phi_start = phi)", {"phi_start": 0.0}),
+    ("rest_dilation x 10 (1e-5)", {"rest_dilation": 1e-5}),
+    ("rest_dilation / 10 (1e-7)", {"rest_dilation": 1e-7}),
+    ("rest_layer x 10 (10 grains)", {"rest_layer": 10.0}),
+    ("rest_layer / 10 (0.1 grain)", {"rest_layer": 0.1}),
+    ("max_flow_depth x 10 (100 m)", {"max_flow_depth": 100.0}),
+)
 # time to rest under the law: thin surface layers keep creeping at mm/s on a deposit at its
 # friction angle, so |U| < 1e-6 m/s is not reached; the collapse has stopped when the kinetic
 # energy sum(C h U^2) stays below this fraction of its peak
@@ -82,7 +103,8 @@ def sensitivity_case(params: dict, cells: int = 300, order: int = 1, solver: str
     src = Case.from_toml(case).source
     return Case.from_dict({**src, "grid": {**src["grid"], "cells": cells},
                            "numerics": {**src["numerics"], "order": order, "solver": solver},
-                           "run": {**src["run"], "t_end": t_end, "snapshots": 40},
+                           # a snapshot every 0.05 s at most (the peak speed is read from them)
+                           "run": {**src["run"], "t_end": t_end, "snapshots": max(40, round(20 * t_end))},
                            "parameters": {**src.get("parameters", {}), **params},
                            "closure": {**src.get("closure", {}), **(closure or {})}})
 
@@ -108,6 +130,27 @@ def erosion_sensitivity(variants=EROSION_VARIANTS, cells: int = 300, order: int 
     cases = [(label, sensitivity_case(params, cells, order, solver, t_end=t_end, case=EROSION_CASE))
              for label, params in variants]
     return _table(cases, progress, metrics=EROSION_METRICS)
+
+
+def deposition_scan(variants=DEPOSITION_VARIANTS, cells: int = 300, order: int = 1, solver: str = "hllem",
+                    t_end: float = 15.0, progress=None) -> pd.DataFrame:
+    """The hysteresis dam break (cases/granular_dam_break_hysteresis.toml) against the deposition
+    rate, the static angle and the regularisation, with the surface angles between which its
+    deposit must lie: the model's friction is sin(angle), so a surface holds at rest up to
+    tan(slope) = sin(phi_start) and a moving layer decelerates below tan(slope) = sin(phi)."""
+    cases = [(label, sensitivity_case(params, cells, order, solver, t_end=t_end, case=HYSTERESIS_CASE))
+             for label, params in variants]
+    t = _table(cases, progress, metrics=EROSION_METRICS)
+    stop, start = [], []
+    for _, case in cases:
+        v = case.parameter_values
+        stop.append(np.degrees(np.arctan(np.sin(np.radians(v["phi"])))))
+        start.append(np.degrees(np.arctan(np.sin(np.radians(max(v["phi"], v.get("phi_start", 0.0)))))))
+    t["stop_surface_angle_deg"] = stop
+    t["start_surface_angle_deg"] = start
+    t["deposit_between_angles"] = (t["deposit_slope_deg"] >= t["stop_surface_angle_deg"]) & \
+        (t["deposit_slope_deg"] <= t["start_surface_angle_deg"])
+    return t
 
 
 def _kinetic_rest_from(sol) -> float:

@@ -157,3 +157,79 @@ def test_static_step_thrust_is_the_fixed_q_path_integral(eta, m):
         h[i], _, _, c[i], _ = gr.primitive(q, with_geometry(p, 1.0, zi))
     path = float(np.sum(p[gr.P_G] * 0.25 * (h[1:] ** 2 + h[:-1] ** 2) * np.diff(c)))
     assert thrust == pytest.approx(path, rel=1e-4, abs=1e-12)
+
+
+def _compact_moving_state(p, eta, z_s, u):
+    """Q of a compact layer eta - z_s deep moving at u over the static bed z_s (the closure's
+    depth for compact material exceeds the column, so the column above z_s flows)."""
+    from continuum.models import granular as gr
+
+    cs = p[gr.P_CSTAR]
+    c = p[gr.P_CREST]
+    h = eta - z_s
+    return (c * h + cs * z_s, eta, float(gr.alpha_of_c(c, p)) * c * h * u)
+
+
+@pytest.mark.parametrize("surface_slope, buried", [(0.05, True), (0.45, False), (0.36, False)],
+                         ids=["gentler than sin phi: deposits", "steeper than sin phi_start: erodes",
+                              "between the angles: neither"])
+def test_deposition_rate_buries_at_the_law_rate_and_keeps_the_layer_velocity(surface_slope, buried):
+    """One step of the law on a compact layer against its formula: where the surface (falling
+    along the motion) is gentler than sin(phi) the bed rises by dt v_d (sin phi - s) and the
+    layer above keeps its velocity (the buried grains take their momentum with them); steeper
+    than sin(phi_start) it erodes at v_e (s - sin phi_s); between the two nothing moves."""
+    from continuum.models import granular as gr
+    from continuum.models import granular_erosion as ge
+    from continuum.models.geometry import with_geometry
+
+    case = erodible_dam_break(phi_start=24.0, deposition_speed=2.0)
+    p0 = tuple(float(v) for v in case.spec.param_vector(case.parameter_values))
+    dt, dx, eta, z_s, u = 1e-3, 0.01, 1.0, 0.9, 0.3
+    p = with_geometry(p0, 1.0, z_s)
+    q = _compact_moving_state(p, eta, z_s, u)
+    q_minus = (0.0, eta + surface_slope * dx, 0.0)       # the surface falls along +x
+    q_plus = (0.0, eta - surface_slope * dx, 0.0)
+    z_new, q3 = ge.bed_update(q, q_minus, q_plus, p, dt, dx, 0.0)
+    mu, mu_s = math.sin(math.radians(20.0)), math.sin(math.radians(24.0))
+    if buried:
+        assert z_new == pytest.approx(z_s + dt * 2.0 * (mu - surface_slope), rel=1e-12)
+        h, u_new, zb, c, _ = gr.primitive((q[0], q[1], q3), with_geometry(p0, 1.0, z_new))
+        assert h == pytest.approx(eta - z_new, rel=1e-12)
+        assert u_new == pytest.approx(u, rel=1e-10)
+        assert 0.0 < q3 < q[2]
+    elif surface_slope > mu_s:
+        assert z_new == pytest.approx(z_s - dt * 1.0 * (surface_slope - mu_s), rel=1e-12)
+        assert q3 == q[2]
+    else:
+        assert (z_new, q3) == (z_s, q[2])
+
+
+def test_dam_break_deposit_lies_between_the_stop_and_start_angles():
+    """cases/granular_dam_break_hysteresis.toml (phi 20, phi_start 25 deg, deposition rate) at
+    150 cells, order 1: the friction is sin(angle), so a surface holds at rest up to
+    tan(slope) = sin 25 deg (22.9 deg) and decelerates below tan(slope) = sin 20 deg (18.9 deg);
+    the collapse comes to rest with its deposit between the two (measured: 20.5 +- 0.14 deg, at
+    rest from 2.25 s); without the deposition rate it overshoots below the stop angle (17.7 deg)."""
+    from continuum.cases.deposit import deposit_summary
+
+    d = tomllib.loads((ROOT / "cases" / "granular_dam_break_hysteresis.toml").read_text())
+    d["grid"]["cells"] = 150
+    stop, start = (math.degrees(math.atan(math.sin(math.radians(a)))) for a in (20.0, 25.0))
+    sol = solve(Case.from_dict(d))
+    dep = deposit_summary(sol, phi_deg=20.0)
+    assert stop < dep["deposit_slope_deg"] - 2.0 * dep["deposit_slope_stderr_deg"]
+    assert dep["deposit_slope_deg"] + 2.0 * dep["deposit_slope_stderr_deg"] < start
+    assert dep["largest_final_speed_m_s"] == 0.0
+    assert sol.conservation_error["Q1"] < 1e-13
+    d["parameters"]["deposition_speed"] = 0.0
+    without = deposit_summary(solve(Case.from_dict(d)), phi_deg=20.0)
+    assert without["deposit_slope_deg"] < stop
+
+
+@pytest.mark.parametrize("params, message", [
+    ({"deposition_speed": -1.0}, r"^parameters\.deposition_speed = -1\.0 m/s is outside the allowed range \[0, 100\)"),
+    ({"deposition_speed": 1.0, "erosion_speed": 0.0}, r"^parameters\.deposition_speed = 1\.0 m/s needs the erosion law"),
+])
+def test_bad_deposition_speed_is_refused_in_one_line(params, message):
+    with pytest.raises(CaseError, match=message):
+        solve(erodible_dam_break(**params))

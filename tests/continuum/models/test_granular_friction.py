@@ -9,6 +9,7 @@ import pytest
 from continuum.cases.case import Case
 from continuum.core.riemann import SOLVERS
 from continuum.core.solver import solve
+from continuum.errors import CaseError
 from continuum.verification.granular_friction import (
     decelerating_case,
     decelerating_flow_errors,
@@ -114,3 +115,35 @@ def test_start_angle_below_the_stop_angle_is_refused():
 
     with pytest.raises(CaseError, match="parameters.phi_start = 15.0 deg must lie in \\[phi, 90\\)"):
         decelerating_case(0.4, 1, phi_start=15.0)
+
+
+@pytest.mark.parametrize("order", (1, 2))
+@pytest.mark.parametrize("h0, speeds_up", [(0.010, False), (0.050, True)], ids=["thinner than h_stop", "thicker"])
+def test_depth_dependent_friction_stops_thin_layers_as_the_ode_says(order, h0, speeds_up):
+    """With a stop depth L = 20 grains (15 mm), mu(h) = sin 20 + (sin 25 - sin 20) L / (L + h) on a
+    22 deg bed (sin 22 between the two) gives h_stop = L (sin 25 - sin 22) / (sin 22 - sin 20)
+    = 22 mm: a 10 mm layer loses momentum and a 50 mm one gains it, and U follows the scipy ODE
+    of dQ3/dt = g W (sin 22 - mu(h(Q3))) (U itself may rise as a layer thins on the closure), at
+    the scheme's order in dt (CFL 0.4 and 0.2 at a fixed grid; measured: order 1 errors 3.8e-3,
+    2.0e-3 for the thin layer, order 2 2.5e-8, 6.3e-9)."""
+    from continuum.models.registry import shape_factor
+
+    errors = []
+    for cfl in (0.4, 0.2):
+        case = decelerating_case(cfl, order, t_end=0.05, slope_deg=22.0, h=h0, u=0.5, phi_start=25.0,
+                                 stop_depth=20.0)
+        sol = solve(case)
+        p = case.spec.param_vector(case.parameter_values)
+        f = sol.fields
+        q3 = shape_factor(f["C"], p) * f["C"] * f["h"] * f["U"]
+        assert (q3[-1].mean() > q3[0].mean()) == speeds_up
+        u_ode = decelerating_ode(case)
+        errors.append(float(np.abs(sol.final("U") - u_ode).max() / u_ode))
+    observed = np.log2(errors[0] / errors[1])
+    assert errors[1] < (5e-3 if order == 1 else 1e-7), errors
+    assert abs(observed - order) < 0.25, (errors, observed)
+
+
+def test_bad_stop_depth_is_refused_in_one_line():
+    with pytest.raises(CaseError, match=r"^parameters\.stop_depth = -1\.0 grain diameters is outside the allowed range"):
+        decelerating_case(0.4, 1, stop_depth=-1.0)
