@@ -244,7 +244,7 @@ DEPOSIT_ROWS = (("at_rest_from_s", "at rest from (s)", "{}"), ("deposit_slope_de
                 ("largest_erosion_m", "largest erosion (m)", "{:.3g}"),
                 ("largest_speed_m_s", "largest speed (m/s)", "{:.3g}"),
                 ("largest_final_speed_m_s", "largest final speed (m/s)", "{:.2g}"),
-                ("mixture_volume_removed_m2", "mixture volume removed (m^2 per m)", "{:.2g}"))
+                ("mixture_volume_removed_m3", "mixture volume removed (m^3 over the width B; B = 1 m unless given)", "{:.2g}"))
 
 
 def _deposit_table(summary_json: Path) -> list[str]:

@@ -51,7 +51,7 @@ def deposit_summary(solution: Solution, phi_deg: float, rest_speed: float = 1e-6
         "largest_speed_m_s": float(speed.max()),
         "largest_erosion_m": float((f["z_b"][0] - f["z_b"]).max()),
         "largest_flowing_depth_m": float(f["h"].max()),
-        "mixture_volume_removed_m2": float(solution.removed_volume),
+        "mixture_volume_removed_m3": float(solution.removed_volume),
         "solid_mass_relative_error": float(solution.conservation_error.get("Q1", float("nan"))),
     }
     if changed.sum() >= 3:

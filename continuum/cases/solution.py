@@ -24,7 +24,7 @@ class Solution:
     rejected_steps: int
     wall_time: float                   # s
     conservation_error: Mapping[str, float]   # relative budget error per conserved component
-    removed_volume: float = 0.0        # mixture volume removed by deposition, m^3 per m of width
+    removed_volume: float = 0.0        # mixture volume removed by deposition [m^3], cells weighed B dx (B = 1 m unless given)
     extra: Mapping[str, float] = field(default_factory=dict)
 
     def final(self, name: str) -> np.ndarray:

@@ -71,7 +71,7 @@ def stress_matrix(d_over_h=(1e-4, 1e-3, 0.01, 0.1), froude=(0.0, 0.5, 2.0, 10.0)
         rows.append({**row, "outcome": "stable" if ok else "out of bounds",
                      "steps": sol.steps, "dt_mean_s": case.t_end / max(sol.steps, 1),
                      "solid_mass_error": sol.conservation_error["Q1"],
-                     "removed_volume_m2": sol.removed_volume, "reason": ""})
+                     "removed_volume_m3": sol.removed_volume, "reason": ""})
     return pd.DataFrame(rows)
 
 
