@@ -112,11 +112,12 @@ for _o in (1, 2):
         f"HLLEM order {_o}, 15 s): the deposit's slope [deg] against the surface angles between which it must lie "
         "(the friction is sin(angle): at rest up to tan(slope) = sin(phi_start), decelerating below "
         "tan(slope) = sin(phi)), against the deposition rate, the static angle and the regularisation; the time "
-        "after which the kinetic energy stays below 1e-4 of its peak [s], the largest speed at the end [m/s]:",
+        "after which the kinetic energy stays below 1e-4 of its peak [s], the peak speed over all cells and of the "
+        "flowing body (layers thicker than 10 grains) [m/s], the largest speed at the end [m/s]:",
         ["variant", "deposit_slope_deg", "stop_surface_angle_deg", "start_surface_angle_deg",
-         "deposit_between_angles", "largest_erosion_m", "largest_speed_m_s", "kinetic_rest_from_s",
-         "largest_final_speed_m_s", "change_largest_erosion_m", "change_largest_speed_m_s",
-         "change_deposit_slope_deg"])
+         "deposit_between_angles", "largest_erosion_m", "largest_speed_m_s", "largest_body_speed_m_s",
+         "kinetic_rest_from_s", "largest_final_speed_m_s", "change_largest_erosion_m",
+         "change_largest_body_speed_m_s", "change_deposit_slope_deg"])
 
 
 def _independent_parts(out: Path, independent: dict) -> list[str]:
@@ -132,7 +133,11 @@ def _independent_parts(out: Path, independent: dict) -> list[str]:
                  "peak speed and time to rest (the flowing layer reaches down to whichever bounds it). With the "
                  "law (the erodible dam break) the erosion rate sets the flowing depth: max_flow_depth and an "
                  "unreached rigid base change nothing; see the erosion tables for the rows that pass and the one "
-                 "that does not (docs/granular-model.md). The shape-factor law alpha(C) reproduces the former alpha_cu = 1 "
+                 "that does not (docs/granular-model.md). With start/stop hysteresis, a deposition rate and a "
+                 "depth-dependent dynamic friction (the hysteresis dam break) the deposit lies between the two "
+                 "surface angles unless the deposition rate is slow (v_d of 1-3 m/s) or the resting layer is "
+                 "10 grains thick; a 0.1-grain resting layer throws its front tip at many m/s while the flowing "
+                 "body does not move. The shape-factor law alpha(C) reproduces the former alpha_cu = 1 "
                  "pin: the collapse's moving cells stay within about 1e-9 of C*, where alpha(C) = 1; a "
                  "closure with a constant alpha_cu below 1 dilates the compact column and does not stop.\n")
     return parts
