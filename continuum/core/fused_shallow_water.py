@@ -140,51 +140,89 @@ def _sqrt(typingctx, x):
     return types.float64(types.float64), codegen
 
 
-# The flat-channel Rusanov step (the case of most benchmarks and dam breaks) keeps each cell's
-# (max(h, 0), u, c, momentum flux) from the step that made the cell, in a per-cell table beside
-# q: the update computes them anyway for the new state's largest eigenvalue, so a step computes
-# one velocity and one sqrt(g h) per cell, and Roe's pair. The interface speeds are a loop of
-# their own, which LLVM vectorises (its branches become selects). error_model="numpy": a
-# division by zero gives inf / nan instead of raising, so a division needs no test and can be
-# computed on both sides of a branch (the side not taken may divide by zero; its value is unused).
-C_H, C_U, C_C, C_F1 = range(4)
-CELL_ROWS = 4
+@intrinsic
+def _bits(typingctx, x):
+    """A float64's bits as an int64 (see _speed_key)."""
+    if x != types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+
+    return types.int64(types.float64), codegen
 
 
-@nb.njit(cache=True, error_model="numpy")
-def _cell_values(cells, j, h, hu, g, h_dry):
-    """Write (max(h, 0), sw.velocity, sqrt(g max(h, 0)), sw.flux_with_velocity's momentum) of the
-    state (h, hu) into column j of the cell table; returns |u| + c (sw.max_abs_speed)."""
-    u = hu / h if h >= h_dry else 2.0 * h * hu / (h * h + h_dry * h_dry)
-    if h <= 0.0:
-        u = 0.0
-    hp = max(h, 0.0)
-    c = _sqrt(g * hp)
-    cells[C_H, j] = hp
-    cells[C_U, j] = u
-    cells[C_C, j] = c
-    cells[C_F1, j] = hu * u + 0.5 * g * h * h
-    return abs(u) + c
+@intrinsic
+def _from_bits(typingctx, x):
+    """The float64 whose bits an int64 holds."""
+    if x != types.int64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+
+    return types.float64(types.int64), codegen
 
 
 @nb.njit(cache=True)
-def cell_table(q, cells, lo, hi, g, h_dry):
-    """The cell table's columns lo..hi-1 from q."""
-    for j in range(lo, hi):
-        _cell_values(cells, j, np.float64(q[j, 0]), np.float64(q[j, 1]), g, h_dry)
+def _speed_key(s):
+    """A speed as an integer that orders as ``if s > largest: largest = s`` from largest = 0.0
+    does: the bits of a float >= +0.0 order as the float, a negative float or -0.0 has the sign
+    bit (a negative key, below the start 0), a NaN gets 0 (never taken). LLVM vectorises an
+    integer maximum; a floating-point one it does not without fast-math flags, which would
+    license it to drop the NaN tests too."""
+    return _bits(s) if s == s else 0
+
+
+# The flat-channel Rusanov step (the case of most benchmarks and dam breaks) is one pass over q
+# in blocks of BLOCK cells: q is read once and q_new written once per step (72 bytes a cell in
+# float64 with the write's cache-line fill, 36 in float32), everything else stays in a block's
+# scratch rows (80 kB, in the L2 cache). A block is three loops that LLVM vectorises (4 lanes):
+# the cells' primitives (one velocity and one sqrt(g h) each), the interfaces' Roe speeds and
+# fluctuations, the update with its new state's largest speed. Branches are written as selects:
+# error_model="numpy" makes a division by zero give inf / nan instead of raising, so both sides
+# are computed and the one not taken may divide by zero (its value is unused); the velocity's
+# two cases share one division. A block with a film (h < h_dry), a non-admissible state or
+# friction is updated again cell by cell as the generic step spells it (sw.source_step), which
+# is rare and keeps the vector loops free of calls.
+BLOCK = 4096
+S_H, S_HU, S_HP, S_U, S_C, S_F1, S_DM0, S_DM1, S_DP0, S_DP1 = range(10)   # scratch rows
+SCRATCH_ROWS = 10
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _interface_speeds(cells, speed, lo, hi, h_dry):
-    """Rusanov's speed at the interfaces k = lo..hi-1 (cells k, k + 1): ``sw.signal_speeds_of``
-    with the Roe bounds first and the dry and film cases overriding them."""
-    for k in range(lo, hi):
-        hl = cells[C_H, k]
-        hr = cells[C_H, k + 1]
-        ul = cells[C_U, k]
-        ur = cells[C_U, k + 1]
-        cl = cells[C_C, k]
-        cr = cells[C_C, k + 1]
+def _flat_block(qb, qnb, m, w, g, h_dry, r, bed):
+    """One block of the flat-channel step: qb the old states of cells lo - 1 .. lo + m and qnb
+    the new states of cells lo .. lo + m - 1 (flat views of q and q_new), ``bed`` the channel's
+    one bed level. Leaves in w the cells' (h, hu, max(h, 0), u, c, momentum flux) (column j:
+    cell lo - 1 + j) and the interfaces' (D-, D+) of depth and discharge (column k: between
+    cells lo - 1 + k and lo + k). Returns the largest interface speed, the new states' largest
+    |u| + c and how many new states need the cell-by-cell update (a film below h_dry, or
+    non-finite or negative)."""
+    for j in range(m + 2):                        # sw.velocity, sqrt(g max(h, 0)), sw.flux_with_velocity
+        h = np.float64(qb[3 * j])
+        hu = np.float64(qb[3 * j + 1])
+        wet = h >= h_dry
+        u = (hu if wet else 2.0 * h * hu) / (h if wet else h * h + h_dry * h_dry)
+        if h <= 0.0:
+            u = 0.0
+        hp = max(h, 0.0)
+        w[S_H, j] = h
+        w[S_HU, j] = hu
+        w[S_HP, j] = hp
+        w[S_U, j] = u
+        w[S_C, j] = _sqrt(g * hp)
+        w[S_F1, j] = hu * u + 0.5 * g * h * h
+    largest = 0
+    for k in range(m + 1):
+        # Rusanov's speed: sw.signal_speeds_of, the Roe bounds first and the dry and film cases
+        # overriding them
+        hl = w[S_HP, k]
+        hr = w[S_HP, k + 1]
+        ul = w[S_U, k]
+        ur = w[S_U, k + 1]
+        cl = w[S_C, k]
+        cr = w[S_C, k + 1]
         u_roe = (cl * ul + cr * ur) / (cl + cr)
         c_roe = _sqrt(0.5 * (cl * cl + cr * cr))
         sl = min(ul - cl, u_roe - c_roe)
@@ -198,70 +236,94 @@ def _interface_speeds(cells, speed, lo, hi, h_dry):
             if hr <= h_dry:
                 sl = min(ul - cl, ur - cr)
                 sr = max(ul + cl, ur + cr)
-        speed[k] = max(abs(sl), abs(sr))
+        s = max(abs(sl), abs(sr))
+        largest = max(largest, _speed_key(s))
+        # _rusanov's fluctuations on a flat bed: the generic path jump adds to the flux jump
+        # the three Gauss points' bed terms w g h(s) db, each exactly +0.0 (db = +0.0, h(s) >= 0
+        # between two depths >= 0), and x + 0.0 + 0.0 + 0.0 is x + 0.0 (which turns a -0.0 into
+        # +0.0, so it stays); the bed's own fluctuations are exactly 0
+        j0 = (w[S_H, k + 1] + bed) - (w[S_H, k] + bed)     # sw.dissipation_jump
+        j1 = w[S_HU, k + 1] - w[S_HU, k]
+        a0 = j1 + 0.0
+        a1 = (w[S_F1, k + 1] - w[S_F1, k]) + 0.0
+        w[S_DM0, k] = 0.5 * (a0 - s * j0)
+        w[S_DM1, k] = 0.5 * (a1 - s * j1)
+        w[S_DP0, k] = 0.5 * (a0 + s * j0)
+        w[S_DP1, k] = 0.5 * (a1 + s * j1)
+    largest_new = 0
+    irregular = 0
+    for j in range(m):
+        h = w[S_H, j + 1] - r * (w[S_DP0, j] + w[S_DM0, j + 1])
+        hu = w[S_HU, j + 1] - r * (w[S_DP1, j] + w[S_DM1, j + 1])
+        qnb[3 * j] = h
+        qnb[3 * j + 1] = hu
+        qnb[3 * j + 2] = bed                      # b - r (0 + 0)
+        irregular += not (h >= h_dry and h >= 0.0 and h < math.inf and abs(hu) < math.inf)
+        wet = h >= h_dry
+        u = (hu if wet else 2.0 * h * hu) / (h if wet else h * h + h_dry * h_dry)
+        if h <= 0.0:
+            u = 0.0
+        largest_new = max(largest_new, _speed_key(abs(u) + _sqrt(g * max(h, 0.0))))   # sw.max_abs_speed
+    return _from_bits(largest), _from_bits(largest_new), irregular
 
 
 @nb.njit(cache=True, error_model="numpy")
-def _flat_fluctuations(q, cells, s, k):
-    """Rusanov's (D-, D+) of depth and discharge at the interface k (cells k, k + 1) of speed s
-    on a flat bed, as ``_rusanov`` computes them. There the generic path jump adds to the flux
-    jump the three Gauss points' bed terms w g h(s) db, each exactly +0.0 (db = +0.0, and h(s) >= 0
-    between two depths >= 0), and x + 0.0 + 0.0 + 0.0 is x + 0.0 (which turns a -0.0 into +0.0,
-    so it stays); the bed's own fluctuations are exactly 0."""
-    hl = np.float64(q[k, 0])
-    hr = np.float64(q[k + 1, 0])
-    j0 = (hr + np.float64(q[k + 1, 2])) - (hl + np.float64(q[k, 2]))     # sw.dissipation_jump
-    j1 = np.float64(q[k + 1, 1]) - np.float64(q[k, 1])
-    a0 = j1 + 0.0                                                         # discharge jump
-    a1 = (cells[C_F1, k + 1] - cells[C_F1, k]) + 0.0
-    return (0.5 * (a0 - s * j0), 0.5 * (a1 - s * j1)), (0.5 * (a0 + s * j0), 0.5 * (a1 + s * j1))
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _flat_rusanov(q, q_new, p, geometry, dt, dx, ng, boundary_flux, cells, cells_new, speed, exact):
-    """``advance_first_order`` for Rusanov on a flat bed in a channel of one width, the same values
-    to the bit. ``cells`` holds the cell table of q (ghosts included); the step writes that of
-    q_new into ``cells_new``, from the new states before they are stored when ``exact`` (float64
-    storage) and from the stored values otherwise."""
+def _flat_rusanov(q, q_new, p, geometry, dt, dx, ng, boundary_flux, w):
+    """``advance_first_order`` for Rusanov on a flat bed in a channel of one width (``flat_channel``),
+    the same values to the bit; w: the (SCRATCH_ROWS, BLOCK + 2) scratch."""
     n = q.shape[0] - 2 * ng
     r = dt / dx
     g = p[sw.P_GRAVITY]
     h_dry = p[sw.P_H_DRY]
     friction = p[sw.P_MANNING] != 0.0
-    _interface_speeds(cells, speed, ng - 1, ng + n, h_dry)
-    smax = speed[ng - 1]
-    dm, dp_prev = _flat_fluctuations(q, cells, smax, ng - 1)
-    boundary_flux[0, 0] = geometry[ng - 1, 0] * (np.float64(q[ng - 1, 1]) + dm[0])
-    boundary_flux[0, 1] = geometry[ng - 1, 0] * (cells[C_F1, ng - 1] + dm[1])
-    boundary_flux[0, 2] = geometry[ng - 1, 0] * (0.0 + 0.0)
+    bed = np.float64(q[ng, 2])
+    q_flat = q.reshape(-1)
+    q_new_flat = q_new.reshape(-1)
+    smax = 0.0
     s_new = 0.0
     bad = -1
-    for i in range(ng, ng + n):
-        s = speed[i]
+    m = 0
+    for lo in range(ng, ng + n, BLOCK):
+        m = min(BLOCK, ng + n - lo)
+        s, s_block, irregular = _flat_block(q_flat[3 * (lo - 1):3 * (lo + m + 1)], q_new_flat[3 * lo:3 * (lo + m)],
+                                            m, w, g, h_dry, r, bed)
         if s > smax:
             smax = s
-        dm, dp = _flat_fluctuations(q, cells, s, i)
-        qn = (np.float64(q[i, 0]) - r * (dp_prev[0] + dm[0]),
-              np.float64(q[i, 1]) - r * (dp_prev[1] + dm[1]),
-              np.float64(q[i, 2]))       # b - r (0 + 0)
-        if qn[0] < h_dry or friction:   # sw.source_step does nothing else
-            qn, _ = sw.source_step(qn, with_geometry(p, geometry[i, 0], geometry[i, 1]), dt)
-        q_new[i, 0] = qn[0]
-        q_new[i, 1] = qn[1]
-        q_new[i, 2] = qn[2]
-        a_new = _cell_values(cells_new, i, qn[0], qn[1], g, h_dry)
-        if not exact:
-            _cell_values(cells_new, i, np.float64(q_new[i, 0]), np.float64(q_new[i, 1]), g, h_dry)
-        if bad < 0:
-            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2]) and qn[0] >= 0.0):
-                bad = i - ng
-            elif a_new > s_new:
-                s_new = a_new
-        dp_prev = dp
-    c = ng + n - 1
-    boundary_flux[1, 0] = geometry[c, 0] * (np.float64(q[c, 1]) + dm[0])
-    boundary_flux[1, 1] = geometry[c, 0] * (cells[C_F1, c] + dm[1])
-    boundary_flux[1, 2] = geometry[c, 0] * (0.0 + 0.0)
+        if lo == ng:
+            b = geometry[ng - 1, 0]
+            boundary_flux[0, 0] = b * (w[S_HU, 0] + w[S_DM0, 0])
+            boundary_flux[0, 1] = b * (w[S_F1, 0] + w[S_DM1, 0])
+            boundary_flux[0, 2] = b * (0.0 + 0.0)
+        if irregular > 0 or friction:
+            # the block cell by cell as advance_first_order: the source step (films, friction),
+            # the first non-admissible cell, the largest speed of the new states before it
+            s_block = 0.0
+            for j in range(m):
+                i = lo + j
+                qn = (np.float64(q[i, 0]) - r * (w[S_DP0, j] + w[S_DM0, j + 1]),
+                      np.float64(q[i, 1]) - r * (w[S_DP1, j] + w[S_DM1, j + 1]),
+                      np.float64(q[i, 2]))
+                if qn[0] < h_dry or friction:   # sw.source_step does nothing else
+                    qn, _ = sw.source_step(qn, with_geometry(p, geometry[i, 0], geometry[i, 1]), dt)
+                q_new[i, 0] = qn[0]
+                q_new[i, 1] = qn[1]
+                q_new[i, 2] = qn[2]
+                if bad < 0:
+                    if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])
+                            and qn[0] >= 0.0):
+                        bad = i - ng
+                    else:
+                        sp = _speeds(qn, h_dry, g)
+                        if abs(sp[1]) + sp[2] > s_block:
+                            s_block = abs(sp[1]) + sp[2]
+        elif bad >= 0:   # a block after the first non-admissible cell adds nothing
+            s_block = 0.0
+        if s_block > s_new:
+            s_new = s_block
+    b = geometry[ng + n - 1, 0]
+    boundary_flux[1, 0] = b * (w[S_HU, m] + w[S_DM0, m])
+    boundary_flux[1, 1] = b * (w[S_F1, m] + w[S_DM1, m])
+    boundary_flux[1, 2] = b * (0.0 + 0.0)
     return smax, s_new, bad, 0.0
 
 
@@ -280,13 +342,10 @@ def flat_channel(q, geometry, ng):
 @nb.njit(cache=True)
 def run_steps(solver, q, q_new, p, geometry, dx, ng, cfl, cfl_max, max_retries, t, target, dt_prev, s,
               max_steps, kind_left, kind_right, value_left, mask_left, value_right, mask_right, momentum,
-              boundary_flux, boundary_in, tables, speed):
+              boundary_flux, boundary_in):
     """Up to ``max_steps`` steps of ``solver.solve``'s loop from time t towards ``target``, the ghosts of
     q filled for t on entry (later steps refill them here; only for boundaries whose values are
     constant). dt_prev <= 0: no previous step. Accumulates the boundary inflow into boundary_in.
-    ``tables`` (2, CELL_ROWS, cells + 2 ng) and ``speed`` (cells + 2 ng): work arrays of the
-    flat-channel step, allocated once per run by the caller (a fresh 1e6-cell table per call
-    cost its page faults, a tenth of a step).
     Returns (status, t, dt_prev, s, steps, rejected, swapped, dt, courant, bad): swapped tells
     whether the new state ended in the array passed as q_new; on a failure, dt, courant and bad
     (interior cell index) describe the step that failed (its new state is in q_new)."""
@@ -296,27 +355,17 @@ def run_steps(solver, q, q_new, p, geometry, dx, ng, cfl, cfl_max, max_retries, 
     dt = 0.0
     # the bed and the width do not change in time (the bed's fluctuations are zero), nor do the ghosts'
     flat = solver == RUSANOV and flat_channel(q, geometry, ng)
-    cells, cells_new = tables[0], tables[1]
-    n = q.shape[0] - 2 * ng
-    g = p[sw.P_GRAVITY]
-    h_dry = p[sw.P_H_DRY]
-    if flat:
-        cell_table(q, cells, ng - 1, ng + n + 1, g, h_dry)
-    exact = q.itemsize == 8   # float64 storage: a stored state is the computed one
+    scratch = np.empty((SCRATCH_ROWS, BLOCK + 2))
     while steps < max_steps:
         if steps > 0:
             fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right, mask_right, momentum)
-            if flat:   # the ghosts' columns of the cell table (the interior's came with the step)
-                cell_table(q, cells, ng - 1, ng, g, h_dry)
-                cell_table(q, cells, ng + n, ng + n + 1, g, h_dry)
         dt = cfl * dx / s if s > 0 else target - t
         if dt_prev > 0.0:
             dt = min(dt, 2.0 * dt_prev)
         dt = min(dt, target - t)
         for attempt in range(max_retries + 1):
             if flat:
-                used, s_new, bad, _ = _flat_rusanov(q, q_new, p, geometry, dt, dx, ng, boundary_flux, cells,
-                                                    cells_new, speed, exact)
+                used, s_new, bad, _ = _flat_rusanov(q, q_new, p, geometry, dt, dx, ng, boundary_flux, scratch)
             else:
                 used, s_new, bad, _ = advance_first_order(solver, q, q_new, p, geometry, dt, dx, ng, boundary_flux)
             courant = dt * max(used, s_new) / dx if bad < 0 else math.inf
@@ -330,7 +379,6 @@ def run_steps(solver, q, q_new, p, geometry, dx, ng, cfl, cfl_max, max_retries, 
         for k in range(boundary_in.shape[0]):
             boundary_in[k] += dt * (boundary_flux[0, k] - boundary_flux[1, k])
         q, q_new = q_new, q
-        cells, cells_new = cells_new, cells
         swapped = not swapped
         t = t + dt if t + dt < target * (1 - 1e-14) else target
         dt_prev = dt

@@ -22,7 +22,7 @@ from continuum.core.reconstruction import LIMITERS
 from continuum.core.riemann import SOLVERS
 from continuum.core.scheme import (EVOLVING_FIELD, FIELD_FLOOR, INFLOW, INFLOW_LINEAR, N_GHOST, PERIODIC, PRECISIONS,
                                    WALL, advance, fill_ghosts, max_speed)
-from continuum.core.fused_shallow_water import CELL_ROWS, STEPPED, run_steps
+from continuum.core.fused_shallow_water import STEPPED, run_steps
 from continuum.models.model_table import SHALLOW_WATER
 
 if TYPE_CHECKING:  # the core takes a Case and returns a Solution, but needs neither module to run
@@ -197,10 +197,6 @@ def solve(case: Case, progress: Callable | None = None, fused: bool = True) -> S
     fused = fused and model_id == SHALLOW_WATER and num.order == 1
     ghosts_compiled = all(not bc.prescribed and bc.outgoing is None for bc in (case.left, case.right))
     steps_per_call = max(1, int(CELL_UPDATES_PER_CALL // case.grid.cells)) if ghosts_compiled else 1
-    # its work arrays, written once here like q and q_new (their first touch, page by page, is
-    # setup: 70 MB at 1e6 cells)
-    n_rows = state.q.shape[0] if fused else 0
-    tables, speed = np.full((2, CELL_ROWS, n_rows), np.nan), np.full(n_rows, np.nan)
     started = time.perf_counter()
     dt_prev = None
     s = None
@@ -217,7 +213,7 @@ def solve(case: Case, progress: Callable | None = None, fused: bool = True) -> S
                 MAX_RETRIES, t, target, -1.0 if dt_prev is None else dt_prev, s,
                 min(steps_per_call, case.max_steps - steps), case.left.code, case.right.code,
                 state.value["left"], state.mask["left"], state.value["right"], state.mask["right"],
-                spec.momentum_index, state.boundary_flux, boundary_in, tables, speed)
+                spec.momentum_index, state.boundary_flux, boundary_in)
             if swapped:
                 state.q, state.q_new = state.q_new, state.q
             rejected += retried
