@@ -2,13 +2,17 @@
 generic step and Python time loop (``solve(case, fused=False)``, an independent implementation
 of the same scheme): the same solution to the bit, the same steps and retries, on the cases
 where the fused path does something of its own (dry cells and films, bed and width steps,
-Manning friction with side walls, walls, periodic and time-dependent inflow boundaries, float32)."""
+Manning friction with side walls, walls, periodic and time-dependent inflow boundaries, float32,
+the flat-channel step's blocks and its cell-by-cell update of blocks with films), and the same
+failure report."""
 import numpy as np
 import pytest
 
 from continuum.cases.case import Case
+from continuum.core.fused_shallow_water import BLOCK
 from continuum.core.riemann import SOLVERS
 from continuum.core.solver import solve
+from continuum.errors import NumericalFailure
 from continuum.verification import wet_dry, width
 
 
@@ -44,6 +48,19 @@ def _dry_dam_break(solver, precision):
     })
 
 
+def _dry_dam_break_blocks(solver, precision):
+    """Flat, one width, no friction, over two and a bit of the flat-channel step's blocks: wet
+    blocks (the vector loops) beside blocks with films thinner than h_dry (updated again cell
+    by cell), walls at both ends; the first step is retried (its new states are faster)."""
+    return Case.from_dict({
+        "model": "shallow_water", "name": "dam break onto a dry bed, several blocks",
+        "grid": {"x_min": -5.0, "x_max": 5.0, "cells": 2 * BLOCK + 123},
+        "initial": {"kind": "profile", "h": [[-5.0, 1.0], [1.0, 1.0], [1.001, 1e-12], [5.0, 1e-12]]},
+        "numerics": {"solver": solver, "order": 1, "cfl": 0.9, "precision": precision},
+        "boundary": {"left": "wall", "right": "wall"}, "run": {"t_end": 0.05, "snapshots": 2},
+    })
+
+
 def _periodic(solver, precision):
     return Case.from_dict({
         "model": "shallow_water", "name": "periodic dam break",
@@ -58,6 +75,7 @@ CASES = {
     "channel": _channel,
     "periodic": _periodic,
     "dry_dam_break": _dry_dam_break,
+    "dry_dam_break_blocks": _dry_dam_break_blocks,
     "dry_step_lake": lambda s, p: wet_dry.step_lake_case(100, s, 1, p, t_end=0.5),
     "thacker": lambda s, p: wet_dry.thacker_case(100, s, 1, t_end=1.0),
     "dry_bed_step": lambda s, p: wet_dry.dry_bed_step_case(100, s, 1),
@@ -76,3 +94,22 @@ def test_fused_first_order_shallow_water_is_the_generic_scheme_to_the_bit(name, 
     for field in generic.fields:
         np.testing.assert_array_equal(fused.fields[field], generic.fields[field], err_msg=field)
 
+
+
+def test_fused_failure_report_names_the_generic_paths_time_step_and_cell():
+    # The momentum flux g h^2 / 2 of h = 1e200 overflows: the first step is not admissible
+    # after any number of retries; the first bad cell is the last of the shallow side, cell
+    # 1.5 BLOCK - 1 (in the second of three blocks).
+    case = Case.from_dict({
+        "model": "shallow_water", "name": "overflow",
+        "grid": {"x_min": 0.0, "x_max": 3.0, "cells": 3 * BLOCK},
+        "initial": {"kind": "riemann", "x0": 1.5, "left": {"h": 1.0}, "right": {"h": 1e200}},
+        "numerics": {"solver": "rusanov", "order": 1}, "run": {"t_end": 1.0, "snapshots": 1},
+    })
+    messages = []
+    for fused in (True, False):
+        with pytest.raises(NumericalFailure) as info:
+            solve(case, fused=fused)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
+    assert messages[0].startswith("non-admissible state at t = 0 s (step 0") and f"in cell {3 * BLOCK // 2 - 1} " in messages[0]
