@@ -176,16 +176,19 @@ def _speed_key(s):
 
 # The flat-channel Rusanov step (the case of most benchmarks and dam breaks) is one pass over q
 # in blocks of BLOCK cells: q is read once and q_new written once per step (72 bytes a cell in
-# float64 with the write's cache-line fill, 36 in float32), everything else stays in a block's
-# scratch rows (80 kB, in the L2 cache). A block is three loops that LLVM vectorises (4 lanes):
-# the cells' primitives (one velocity and one sqrt(g h) each), the interfaces' Roe speeds and
-# fluctuations, the update with its new state's largest speed. Branches are written as selects:
+# float64 with the write's cache-line fill, 36 in float32); everything else stays in a block's
+# scratch rows (82 kB, in the L2 cache of any current CPU). A block is three loops that LLVM
+# vectorises (4 lanes): the cells' primitives (one velocity and one sqrt(g h) each), the
+# interfaces' Roe speeds and fluctuations, the update with its new states' largest speed. The
+# next step recomputes the primitives of the states this one wrote (one division and one square
+# root a cell) rather than keep them in a per-cell table: at 1e6 cells the table's traffic (72
+# bytes a cell more) cost more than the arithmetic. Branches are written as selects:
 # error_model="numpy" makes a division by zero give inf / nan instead of raising, so both sides
 # are computed and the one not taken may divide by zero (its value is unused); the velocity's
 # two cases share one division. A block with a film (h < h_dry), a non-admissible state or
-# friction is updated again cell by cell as the generic step spells it (sw.source_step), which
-# is rare and keeps the vector loops free of calls.
-BLOCK = 4096
+# friction is updated again cell by cell as the generic step spells it (sw.source_step): rare,
+# and it keeps the vector loops free of calls.
+BLOCK = 1024
 S_H, S_HU, S_HP, S_U, S_C, S_F1, S_DM0, S_DM1, S_DP0, S_DP1 = range(10)   # scratch rows
 SCRATCH_ROWS = 10
 
