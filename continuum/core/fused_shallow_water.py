@@ -8,8 +8,8 @@ eigenvalue; five divisions and four square roots per cell and step. Two steps he
   computed once when the sweep reaches it and handed to the flux and to the Rusanov speeds of
   its two interfaces; an interface between cells of different bed or width, HLLEM and Osher go
   through the generic ``riemann.fluctuations_fluxes`` unchanged.
-- ``_flat_rusanov`` (Rusanov on a flat bed of one width): the cells' (u, c) come from a table
-  the previous step wrote, the interface speeds from a vectorised loop (see below).
+- ``_flat_rusanov`` (Rusanov on a flat bed of one width): one pass over the state per step, in
+  cache-sized blocks of vectorised loops (see below).
 
 The operations and their order are those of the generic step (the same model functions,
 ``shallow_water``'s ``flux_with_velocity`` and ``signal_speeds_of``, or their spelled-out
