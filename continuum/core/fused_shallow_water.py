@@ -181,8 +181,8 @@ def _speed_key(s):
 # vectorises (4 lanes): the cells' primitives (one velocity and one sqrt(g h) each), the
 # interfaces' Roe speeds and fluctuations, the update with its new states' largest speed. The
 # next step recomputes the primitives of the states this one wrote (one division and one square
-# root a cell) rather than keep them in a per-cell table: at 1e6 cells the table's traffic (72
-# bytes a cell more) cost more than the arithmetic. Branches are written as selects:
+# root a cell) rather than keep them in per-cell rows: rows of the new states' (u, c) made the
+# step 1.2 times slower at 1e5 and 1e6 cells and gained nothing at 1e4. Branches are selects:
 # error_model="numpy" makes a division by zero give inf / nan instead of raising, so both sides
 # are computed and the one not taken may divide by zero (its value is unused); the velocity's
 # two cases share one division. A block with a film (h < h_dry), a non-admissible state or
