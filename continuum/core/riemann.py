@@ -77,8 +77,12 @@ def path_jump_fluxes(model, ql, qr, fl, fr, p):
 def _rusanov(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
-    s = max(abs(sl), abs(sr))
-    j = mt.dissipation_jump(model, ql, qr, p)
+    return rusanov_of(a, max(abs(sl), abs(sr)), mt.dissipation_jump(model, ql, qr, p))
+
+
+@nb.njit(cache=True)
+def rusanov_of(a, s, j):
+    """Rusanov's (D-, D+, s) from the path jump a, the speed s and the jump its viscosity acts on."""
     dm = (0.5 * (a[0] - s * j[0]), 0.5 * (a[1] - s * j[1]), 0.5 * (a[2] - s * j[2]))
     dp = (0.5 * (a[0] + s * j[0]), 0.5 * (a[1] + s * j[1]), 0.5 * (a[2] + s * j[2]))
     return dm, dp, s
@@ -86,13 +90,20 @@ def _rusanov(model, ql, qr, fl, fr, p):
 
 @nb.njit(cache=True)
 def _osher(model, ql, qr, fl, fr, p):
-    a = path_jump_fluxes(model, ql, qr, fl, fr, p)
-    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     if mt.momentum_reverses(model, ql, qr, p):
         # along the straight path the momentum passes through zero, where a granular state is
         # a resting layer whose |A| is nearly zero: Rusanov's dissipation for this interface
         return _rusanov(model, ql, qr, fl, fr, p)
-    b = mt.bed_jump(model, ql, qr, p)
+    a = path_jump_fluxes(model, ql, qr, fl, fr, p)
+    sl, sr = mt.signal_speeds(model, ql, qr, p)
+    return osher_of(model, ql, qr, a, mt.bed_jump(model, ql, qr, p), max(abs(sl), abs(sr)), p)
+
+
+@nb.njit(cache=True)
+def osher_of(model, ql, qr, a, b, s, p):
+    """DOT Osher's (D-, D+, s) from the path jump a, the bed-step strength b and the speed s:
+    |A| integrated along the straight segment by 3-point Gauss-Legendre."""
+    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     m0 = m1 = m2 = 0.0
     for j in range(3):
         t = mt.abs_matrix_times(model, _along(ql, dq, _GL_S[j]), dq, b, p)
@@ -102,14 +113,19 @@ def _osher(model, ql, qr, fl, fr, p):
         m2 += w * t[2]
     dm = (0.5 * (a[0] - m0), 0.5 * (a[1] - m1), 0.5 * (a[2] - m2))
     dp = (0.5 * (a[0] + m0), 0.5 * (a[1] + m1), 0.5 * (a[2] + m2))
-    sl, sr = mt.signal_speeds(model, ql, qr, p)
-    return dm, dp, max(abs(sl), abs(sr))
+    return dm, dp, s
 
 
 @nb.njit(cache=True)
 def _hllem(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
+    return hllem_of(model, ql, qr, a, sl, sr, p)
+
+
+@nb.njit(cache=True)
+def hllem_of(model, ql, qr, a, sl, sr, p):
+    """HLLEM's (D-, D+, s) from the path jump a and the signal-speed bounds (sl, sr)."""
     smax = max(abs(sl), abs(sr))
     sl = min(sl, 0.0)
     sr = max(sr, 0.0)

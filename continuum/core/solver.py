@@ -23,7 +23,9 @@ from continuum.core.riemann import SOLVERS
 from continuum.core.scheme import (EVOLVING_FIELD, FIELD_FLOOR, INFLOW, INFLOW_LINEAR, N_GHOST, PERIODIC, PRECISIONS,
                                    WALL, advance, fill_ghosts, max_speed)
 from continuum.core.fused_shallow_water import CELL_ROWS, STEPPED, run_steps
-from continuum.models.model_table import SHALLOW_WATER
+from continuum.core.granular_step import advance_granular
+from continuum.models.granular_cells import ROW_COLUMNS
+from continuum.models.model_table import GRANULAR, SHALLOW_WATER
 
 if TYPE_CHECKING:  # the core takes a Case and returns a Solution, but needs neither module to run
     from continuum.cases.case import Case
@@ -169,10 +171,12 @@ def _fail(case: Case, state: State, t: float, steps: int, dt: float, courant: fl
     )
 
 
-def solve(case: Case, progress: Callable | None = None, fused: bool = True) -> Solution:
+def solve(case: Case, progress: Callable | None = None, fused: bool = True, cubic_bounds: bool = False) -> Solution:
     """Run the case to its end. ``fused=False`` takes the generic step (``scheme.advance``) and the
-    Python time loop for every model: the baseline of the fused first-order shallow-water path,
-    whose results are the same to the bit (benchmarks/fv_throughput.py, tests/continuum/core)."""
+    Python time loop for every model: the baseline of the fused first-order shallow-water path
+    and of the granular step (``granular_step``), benchmarks/fv_throughput.py. First-order shallow
+    water gives the same results to the bit either way; so does the granular model with
+    ``cubic_bounds`` (eigenvalue bounds from the cubic, not Newton steps: tests/continuum/core)."""
     from continuum.cases.solution import Solution
 
     num = case.numerics
@@ -194,6 +198,12 @@ def solve(case: Case, progress: Callable | None = None, fused: bool = True) -> S
     next_out = 1
     # first-order shallow water: the fused step in a compiled loop (continuum.core.fused_shallow_water),
     # many steps per call where the ghosts need no Python (no boundary values given as functions of time)
+    # the granular model: the step that recovers each state once (continuum.core.granular_step),
+    # with its table of cell rows for q and for the new state (swapped with them)
+    cached = fused and model_id == GRANULAR
+    rows = np.full((state.q.shape[0] if cached else 0, ROW_COLUMNS), np.nan)
+    rows_new = rows.copy()
+    fresh = True
     fused = fused and model_id == SHALLOW_WATER and num.order == 1
     ghosts_compiled = all(not bc.prescribed and bc.outgoing is None for bc in (case.left, case.right))
     steps_per_call = max(1, int(CELL_UPDATES_PER_CALL // case.grid.cells)) if ghosts_compiled else 1
@@ -235,9 +245,15 @@ def solve(case: Case, progress: Callable | None = None, fused: bool = True) -> S
             dt = min(dt, 2.0 * dt_prev)   # limit growth so a quiet state cannot hide a fast front
         dt = min(dt, target - t)
         for attempt in range(MAX_RETRIES + 1):
-            used, s_new, bad, removed = advance(model_id, solver_id, num.order, limiter_id, state.q,
-                                                state.q_new, state.kernel_p, state.geometry, dt, dx, ng,
-                                                state.boundary_flux)
+            if cached:
+                used, s_new, bad, removed = advance_granular(
+                    solver_id, num.order, limiter_id, state.q, state.q_new, state.kernel_p, state.geometry, dt,
+                    dx, ng, state.boundary_flux, rows, rows_new, fresh, not cubic_bounds)
+                fresh = False
+            else:
+                used, s_new, bad, removed = advance(model_id, solver_id, num.order, limiter_id, state.q,
+                                                    state.q_new, state.kernel_p, state.geometry, dt, dx, ng,
+                                                    state.boundary_flux)
             # A posteriori CFL: the speeds of the new state count too, so a step that
             # created fast waves (near-vacuum, strong rarefactions) is not accepted.
             courant = dt * max(used, s_new) / dx if bad < 0 else np.inf
@@ -250,6 +266,7 @@ def solve(case: Case, progress: Callable | None = None, fused: bool = True) -> S
         boundary_in += dt * (state.boundary_flux[0] - state.boundary_flux[1])
         removed_total += removed * dx   # the kernels report B times per-cell depths: volume
         state.q, state.q_new = state.q_new, state.q
+        rows, rows_new = rows_new, rows
         if state.evolving:
             state.accept_geometry()
         t = t + dt if t + dt < target * (1 - 1e-14) else target

@@ -160,6 +160,21 @@ def alpha_and_slope(c, p):
 
 
 @nb.njit(cache=True)
+def _alphas(c, p):
+    """(alpha_of_c, alpha_and_slope) of C with one exp, to the bit: the per-cell pass
+    (``granular_cells``) needs both, and the exp is a fifth of a cell's flux."""
+    delta = p[P_ALPHA_SCALE]
+    a_f = p[P_ALPHA]
+    if delta <= 0.0:
+        return a_f, a_f, 0.0
+    x = 1.0 - c / p[P_CSTAR]
+    e = (1.0 - a_f) * math.exp(-max(x, 0.0) / delta)
+    if x < 0.0:
+        return a_f + e, 1.0, 0.0
+    return a_f + e, a_f + e, e / (delta * p[P_CSTAR])
+
+
+@nb.njit(cache=True)
 def _inv_w(w, w_eps):
     # 1/W away from an empty layer, smoothly to 0 as W -> 0 (like shallow water's dry velocity).
     if w >= w_eps:
@@ -225,10 +240,42 @@ def primitives(q, p, geometry, out):
 def flux(q, p):
     """(alpha C h U, h U, beta C h U^2); the hydrostatic g C h^2/2 is in ``ncp`` (see there)."""
     h, w, regime = _recover(q, p)
-    a = alpha_of_c(w / h, p)
-    iw = _inv_w(w, p[P_WEPS])
-    q3 = q[2]
+    return flux_of(q[2], h, _inv_w(w, p[P_WEPS]), alpha_of_c(w / h, p), p)
+
+
+@nb.njit(cache=True)
+def flux_of(q3, h, iw, a, p):
+    """``flux`` from the recovered depth h, 1/W (``_inv_w``) and alpha(C)."""
     return (q3, h * q3 * iw / a, p[P_BETA] * q3 * q3 * iw / (a * a))
+
+
+@nb.njit(cache=True)
+def ncp_integral_of(hl, wl, eta_l, hr, wr, eta_r, g):
+    """The momentum's non-conservative product integrated from the left state to the right one
+    along the path linear in the primitive variables (eta, h, C) (the C's from W = C h).
+
+    The integrand g (W d eta + (h^2/2) dC) (``ncp``) is then a polynomial of degree 2 in the
+    path parameter, and its integral is exact in closed form:
+
+        g [d eta (2 W_l + 2 W_r + C_l h_r + C_r h_l) / 6 + dC (h_l^2 + h_l h_r + h_r^2) / 6].
+
+    This path replaced the straight segment in Q with 3-point Gauss-Legendre: along that segment
+    the recovered h and C are not polynomials (h = (K/M)^(2/3) and its regimes), so the rule was
+    not exact, and it cost three depth recoveries per interface (docs/continuum-core.md, "Speed:
+    the granular model"). The end states are the same, so the scheme stays consistent; a uniform
+    flow (equal h and C) gets g W d eta exactly, as before."""
+    cl = wl / hl
+    cr = wr / hr
+    return g * ((eta_r - eta_l) * (2.0 * wl + 2.0 * wr + cl * hr + cr * hl)
+                + (cr - cl) * (hl * hl + hl * hr + hr * hr)) / 6.0
+
+
+@nb.njit(cache=True)
+def ncp_integral(ql, qr, p):
+    """(0, 0, ``ncp_integral_of``) of the interface (ql, qr) on the parameters p."""
+    hl, wl, _ = _recover(ql, p)
+    hr, wr, _ = _recover(qr, p)
+    return (0.0, 0.0, ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
 
 
 @nb.njit(cache=True)

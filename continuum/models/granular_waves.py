@@ -29,14 +29,19 @@ def _jac(q, p):
     The shape factor alpha(C) of the fluxes h U = Q3 / (alpha C) and beta C h U^2 =
     beta Q3^2 / (alpha^2 W) varies with C = W / h: its gradient enters through
     grad(1/alpha) = -alpha'(C) / alpha^2 grad C, grad C = (h grad W - W grad h) / h^2."""
-    g = p[P_G]
     h, w, regime = _recover(q, p)
+    alpha, slope = alpha_and_slope(w / h, p)
+    return jac_of(q, p, h, w, regime, _inv_w(w, p[P_WEPS]), alpha, slope)
+
+
+@nb.njit(cache=True)
+def jac_of(q, p, h, w, regime, iw, alpha, slope):
+    """``_jac`` from the recovered (h, W, regime), 1/W and (alpha, d alpha/dC) of the state."""
+    g = p[P_G]
     q3 = q[2]
     dh0, dh1, dh2 = _grad_h(q, p, h, regime)
     dw0, dw1, dw2 = _grad_w(q, p, h, w, regime)
-    iw = _inv_w(w, p[P_WEPS])
     diw = _dinv_w(w, p[P_WEPS])
-    alpha, slope = alpha_and_slope(w / h, p)
     ia = 1.0 / alpha
     # grad(1/alpha) = -alpha' ia^2 (h grad W - W grad h) / h^2
     k = -slope * ia * ia / (h * h)
@@ -76,11 +81,24 @@ def _cubic_roots(j):
     a +- ib: then (l0, l1, l2) = (a - |b|, real root, a + |b|) sorted, a bound on
     the wave speeds for the CFL condition and the signal speeds.
     """
+    tr, m2, det = char_poly(j)
+    return roots_of(tr, m2, det)
+
+
+@nb.njit(cache=True)
+def char_poly(j):
+    """(tr, m2, det) of the 3x3 matrix j: det(lambda I - A) = lambda^3 - tr lambda^2 + m2 lambda - det."""
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = j
     tr = a00 + a11 + a22
     m2 = a00 * a11 - a01 * a10 + a00 * a22 - a02 * a20 + a11 * a22 - a12 * a21
     det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
            + a02 * (a10 * a21 - a11 * a20))
+    return tr, m2, det
+
+
+@nb.njit(cache=True)
+def roots_of(tr, m2, det):
+    """``_cubic_roots`` of the characteristic polynomial (tr, m2, det)."""
     # det(lambda I - A) = lambda^3 - tr lambda^2 + m2 lambda - det; lambda = t + tr/3 gives
     # the depressed cubic t^3 + P t + Q = 0
     s = tr / 3.0
@@ -271,6 +289,12 @@ def bed_jump(ql, qr, p):
     """
     hl, wl, rl = _recover(ql, p)
     hr, wr, rr = _recover(qr, p)
+    return bed_jump_of(ql, qr, hl, hr)
+
+
+@nb.njit(cache=True)
+def bed_jump_of(ql, qr, hl, hr):
+    """``bed_jump`` from the two states' recovered depths."""
     d_eta = qr[1] - ql[1]
     return d_eta - _minmod(d_eta, hr - hl)
 
@@ -318,10 +342,20 @@ def dissipation_jump(ql, qr, p):
     in each cell. Leaving the bed-step part out in moving flow too let round-off grow in a
     uniform flow (to 27 % in 3 s): (C*, 1, 0) is not a characteristic direction there.
     """
+    if ql[2] == 0.0 and qr[2] == 0.0:
+        hl, wl, rl = _recover(ql, p)
+        hr, wr, rr = _recover(qr, p)
+        return dissipation_jump_of(ql, qr, hl, hr, p)
+    return (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
+
+
+@nb.njit(cache=True)
+def dissipation_jump_of(ql, qr, hl, hr, p):
+    """``dissipation_jump`` from the two states' recovered depths."""
     d0 = qr[0] - ql[0]
     d1 = qr[1] - ql[1]
     d2 = qr[2] - ql[2]
     if ql[2] == 0.0 and qr[2] == 0.0:
-        b = bed_jump(ql, qr, p)
+        b = bed_jump_of(ql, qr, hl, hr)
         return (d0 - p[P_CSTAR] * b, d1 - b, d2)
     return (d0, d1, d2)

@@ -1,0 +1,199 @@
+"""The granular model's step with each cell's recovery, flux and eigenvalue bounds computed once.
+
+``scheme.advance`` asks the model for every quantity where it needs it, and the granular model
+recovers its depth again each time (8 to 27 recoveries per cell and step) and solves the
+eigenvalue cubic 3 to 6 times. ``advance_granular`` is the same step (the same solvers, orders,
+limiters, sources, geometry and erosion law) arranged so that each state is recovered once:
+
+- a table of cell rows (``granular_cells.cell_row``: h, W, regime, flux, eigenvalue bounds, |U|)
+  for the state q; the step writes the rows of the new state, which the next step reads (the
+  solver swaps the tables with q and q_new), so the new state's a posteriori speed check and the
+  next step's signal speeds are one computation. Ghost rows are recomputed every step (the
+  boundary rewrites the ghost cells);
+- at second order each face state gets its row once, for its flux, its signal speeds and the
+  face test;
+- the interfaces take fluxes, depths and bounds from the rows (``_interface``); an interface
+  between cells of different geometry goes through the generic ``fluctuations_fluxes``.
+
+With ``newton`` False the rows' bounds are the cubic's roots and the results are those of
+``scheme.advance`` to the bit (tests/continuum/core/test_granular_step.py); with ``newton`` True
+(what ``solve`` uses) the bounds come from Newton steps off the previous rows' bounds, provably
+outside the spectrum (``granular_cells``), and the cubic is solved only where that fails.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from continuum.core.riemann import OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, path_jump_fluxes, \
+    rusanov_of
+from continuum.core.scheme import EVOLVING_FIELD, FIELD_FLOOR, _faces, _load, _seen_from, _store
+from continuum.models import granular_cells as gc
+from continuum.models import granular_erosion as ge
+from continuum.models import granular_friction as gf
+from continuum.models import granular_waves as gw
+from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
+from continuum.models.granular import admissible, to_reconstruction
+from continuum.models.model_table import GRANULAR
+
+
+@nb.njit(cache=True)
+def _row(rows, i):
+    return (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4], rows[i, 5], rows[i, 6], rows[i, 7],
+            rows[i, 8])
+
+
+@nb.njit(cache=True)
+def _flux(r):
+    return (r[gc.ROW_FLUX], r[gc.ROW_FLUX + 1], r[gc.ROW_FLUX + 2])
+
+
+@nb.njit(cache=True)
+def _interface(solver, ql, qr, rl, rr, pl, pr):
+    """(D-, D+, s) of the interface (ql, qr) whose rows are rl, rr: ``fluctuations_fluxes`` with
+    the fluxes, depths and eigenvalue bounds taken from the rows."""
+    fl = _flux(rl)
+    fr = _flux(rr)
+    if pl[P_WIDTH] != pr[P_WIDTH] or pl[P_GEOMETRY] != pr[P_GEOMETRY]:
+        # a rigid-base, static-bed or width step: the states the solver sees are not these
+        return fluctuations_fluxes(solver, GRANULAR, ql, qr, fl, fr, pl, pr)
+    a = path_jump_fluxes(GRANULAR, ql, qr, fl, fr, pl)
+    sl = min(rl[gc.ROW_LO], rr[gc.ROW_LO])
+    sr = max(rl[gc.ROW_HI], rr[gc.ROW_HI])
+    if solver == RUSANOV or (solver == OSHER and ql[2] * qr[2] < 0.0):
+        # (Osher where the momentum changes sign: Rusanov, as riemann._osher)
+        return rusanov_of(a, max(abs(sl), abs(sr)),
+                          gw.dissipation_jump_of(ql, qr, rl[gc.ROW_H], rr[gc.ROW_H], pl))
+    if solver == OSHER:
+        return osher_of(GRANULAR, ql, qr, a, gw.bed_jump_of(ql, qr, rl[gc.ROW_H], rr[gc.ROW_H]),
+                        max(abs(sl), abs(sr)), pl)
+    return hllem_of(GRANULAR, ql, qr, a, sl, sr, pl)
+
+
+@nb.njit(cache=True)
+def fill_rows(q, rows, p, geometry, first, last):
+    """Cubic-bound rows of the cells first..last-1 of q (ghosts, or every cell at the start)."""
+    for i in range(first, last):
+        gc.store_row(rows, i, gc.fresh_row(_load(q, i), with_geometry(p, geometry[i, 0], geometry[i, 1])))
+
+
+@nb.njit(cache=True)
+def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
+    """``scheme._faces`` of one cell and the rows of its two faces (bounds from the cell's row)."""
+    ql, qr = _faces(GRANULAR, limiter, wm, w0, wp, q0, p, half, half_dt)
+    rl = gc.cell_row(ql, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+    rr = gc.cell_row(qr, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+    return ql, qr, rl, rr
+
+
+@nb.njit(cache=True)
+def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux, rows, rows_new,
+                     fresh, newton):
+    """``scheme.advance`` for the granular model (same arguments and returns), reading the rows of
+    q from ``rows`` (every row recomputed if ``fresh``, the ghost rows always) and writing those
+    of the new state into ``rows_new``."""
+    n = q.shape[0] - 2 * ng
+    n_total = q.shape[0]
+    if fresh:
+        fill_rows(q, rows, p, geometry, 0, n_total)
+    else:
+        fill_rows(q, rows, p, geometry, 0, ng)
+        fill_rows(q, rows, p, geometry, ng + n, n_total)
+    r = dt / dx
+    half = 0.5 * r
+    half_dt = 0.5 * dt
+    second = order == 2
+    evolving = geometry.shape[1] > EVOLVING_FIELD
+    p_prev = with_geometry(p, geometry[ng - 1, 0], geometry[ng - 1, 1])
+    p_i = with_geometry(p, geometry[ng, 0], geometry[ng, 1])
+    p_next = with_geometry(p, geometry[ng + 1, 0], geometry[ng + 1, 1])
+    if second:
+        p_first = with_geometry(p, geometry[ng - 2, 0], geometry[ng - 2, 1])
+        wa = to_reconstruction(_load(q, ng - 2), p_first)
+        wb = to_reconstruction(_load(q, ng - 1), p_prev)
+        wc = to_reconstruction(_load(q, ng), p_i)
+        _, qr_prev, _, rr_prev = _face_rows(limiter, _seen_from(GRANULAR, wa, _load(q, ng - 2), p_first, p_prev),
+                                            wb, _seen_from(GRANULAR, wc, _load(q, ng), p_i, p_prev),
+                                            _load(q, ng - 1), _row(rows, ng - 1), p_prev, half, half_dt, newton)
+        wd = to_reconstruction(_load(q, ng + 1), p_next)
+        ql_next, qr_next, rl_next, rr_next = _face_rows(
+            limiter, _seen_from(GRANULAR, wb, _load(q, ng - 1), p_prev, p_i), wc,
+            _seen_from(GRANULAR, wd, _load(q, ng + 1), p_next, p_i), _load(q, ng), _row(rows, ng), p_i,
+            half, half_dt, newton)
+        wb, wc = wc, wd
+    else:
+        qr_prev = _load(q, ng - 1)
+        rr_prev = _row(rows, ng - 1)
+        ql_next = _load(q, ng)
+        rl_next = _row(rows, ng)
+        qr_next = ql_next
+        rr_next = rl_next
+    dm, dp_prev, smax = _interface(solver, qr_prev, ql_next, rr_prev, rl_next, p_prev, p_i)
+    f_prev = _flux(rr_prev)
+    b_prev = p_prev[P_WIDTH]
+    for k in range(3):
+        boundary_flux[0, k] = b_prev * (f_prev[k] + dm[k])
+    removed = 0.0
+    s_new = 0.0
+    bad = -1
+    b_last = b_prev
+    for i in range(ng, ng + n):
+        p_i = with_geometry(p, geometry[i, 0], geometry[i, 1])
+        p_next = with_geometry(p, geometry[i + 1, 0], geometry[i + 1, 1])
+        q0 = _load(q, i)
+        r0 = _row(rows, i)
+        ql_i = ql_next
+        qr_i = qr_next
+        rl_i = rl_next
+        rr_i = rr_next
+        if second:
+            p_far = with_geometry(p, geometry[i + 2, 0], geometry[i + 2, 1])
+            wd = to_reconstruction(_load(q, i + 2), p_far)
+            ql_next, qr_next, rl_next, rr_next = _face_rows(
+                limiter, _seen_from(GRANULAR, wb, q0, p_i, p_next), wc,
+                _seen_from(GRANULAR, wd, _load(q, i + 2), p_far, p_next), _load(q, i + 1), _row(rows, i + 1),
+                p_next, half, half_dt, newton)
+            wb, wc = wc, wd
+        else:
+            ql_next = _load(q, i + 1)
+            rl_next = _row(rows, i + 1)
+            qr_next = ql_next
+            rr_next = rl_next
+        dm, dp, s = _interface(solver, qr_i, ql_next, rr_i, rl_next, p_i, p_next)
+        if s > smax:
+            smax = s
+        if second:
+            a = path_jump_fluxes(GRANULAR, ql_i, qr_i, _flux(rl_i), _flux(rr_i), p_i)
+            qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
+                  q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
+                  q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
+        else:
+            qn = (q0[0] - r * (dp_prev[0] + dm[0]),
+                  q0[1] - r * (dp_prev[1] + dm[1]),
+                  q0[2] - r * (dp_prev[2] + dm[2]))
+        q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
+        qn, lost = gf.source_step_split(qn, q0, q_half, p_i, dt, second)
+        removed += lost * p_i[P_WIDTH]
+        _store(q_new, i, qn)
+        p_new = p_i
+        if evolving:
+            z_new = ge.bed_update(qn, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx, geometry[i, FIELD_FLOOR])
+            geometry[i, EVOLVING_FIELD] = z_new
+            p_new = with_geometry(p, geometry[i, 0], z_new)
+        row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+        gc.store_row(rows_new, i, row_new)
+        if bad < 0:
+            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
+                    or not admissible(qn, p_new):
+                bad = i - ng
+            else:
+                a_new = max(abs(row_new[gc.ROW_LO]), abs(row_new[gc.ROW_HI]))
+                if a_new > s_new:
+                    s_new = a_new
+        dp_prev = dp
+        b_last = geometry[i, 0]
+        f_r = _flux(rr_i)
+    for k in range(3):
+        boundary_flux[1, k] = b_last * (f_r[k] + dm[k])
+    return smax, s_new, bad, removed

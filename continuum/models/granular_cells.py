@@ -1,0 +1,136 @@
+"""What the granular step needs of each cell, computed once per cell and step (numba kernels).
+
+The generic step asks the model for a cell's flux, its eigenvalue bounds (twice: one per
+interface), its friction and its new largest eigenvalue, and each of these recovers the depth
+again; the eigenvalues come from the closed-form cubic (acos, cos, sin), the most expensive
+kernel of the model. ``cell_row`` recovers a state once and returns everything the step uses
+of it: (h, W, regime), the flux, bounds of the extreme eigenvalues and |U|. The fast step
+(``continuum.core.granular_step``) writes the rows of the new state into a table, which the
+next step reads.
+
+Eigenvalue bounds: the extreme roots of the characteristic polynomial
+p(x) = x^3 - tr x^2 + m2 x - det, either from the cubic (``granular_waves.roots_of``, exact to
+rounding) or by Newton steps from a guess just outside the previous bounds (``newton_bounds``),
+which provably never land inside the spectrum, with the cubic as the fallback. Why the Newton
+bound is safe, for the largest root (the smallest is the mirror image): if all three roots are
+real, p is convex right of its inflection tr/3 (the mean of the roots), so a point x0 >= tr/3
+with p'(x0) > 0 lies right of both critical points, and p(x0) > 0 then puts it right of the
+largest root r. On [r, x0] p is convex and increasing, so p(x0) <= p'(x0) (x0 - r), i.e.
+r <= x0 - p(x0)/p'(x0): the Newton step lands between r and x0. Rounding is covered by
+evaluating p with an error bound and taking the step with the smaller |p| and larger p'.
+Complex roots (the cubic then bounds by the real part +- the imaginary one) go to the cubic.
+"""
+from __future__ import annotations
+
+import numba as nb
+
+from continuum.models.granular import P_WEPS, _alphas, _inv_w, _recover, flux_of
+from continuum.models.granular_waves import char_poly, jac_of, roots_of
+
+# columns of a cell table (rows: cells, ghosts included)
+ROW_H = 0          # recovered flowing depth h [m]
+ROW_W = 1          # W = C h [m]
+ROW_REGIME = 2     # regime of the recovery (granular.REST, FREE, ...)
+ROW_FLUX = 3       # the flux, columns 3, 4, 5
+ROW_LO = 6         # lower bound of the smallest eigenvalue [m/s]
+ROW_HI = 7         # upper bound of the largest eigenvalue [m/s]
+ROW_SPEED = 8      # |U| (the second-order face test's cell speed) [m/s]
+ROW_COLUMNS = 9
+
+_EPS = 2.220446049250313e-16
+# the guess lies this fraction of the previous bounds' spread outside them (a step moves the
+# eigenvalues of a smooth flow by far less; a guess inside the spectrum falls back to the cubic)
+GUESS_MARGIN = 1e-3
+NEWTON_STEPS = 2   # two steps: from 1e-3 of the spread outside, the bound is tight to ~1e-12
+
+
+@nb.njit(cache=True)
+def _poly(x, tr, m2, det):
+    """(p(x), p'(x), bound of the rounding error of p, of p') by Horner's rule."""
+    ax = abs(x)
+    pv = ((x - tr) * x + m2) * x - det
+    dv = (3.0 * x - 2.0 * tr) * x + m2
+    ep = 8.0 * _EPS * (((ax + abs(tr)) * ax + abs(m2)) * ax + abs(det))
+    ed = 8.0 * _EPS * ((3.0 * ax + 2.0 * abs(tr)) * ax + abs(m2))
+    return pv, dv, ep, ed
+
+
+@nb.njit(cache=True)
+def _all_real(tr, m2, det):
+    """The three roots are real with a margin the cubic's own test (disc >= -1e-10 scale^2) cannot
+    contradict."""
+    pp = m2 - tr * tr / 3.0
+    qq = -2.0 * tr * tr * tr / 27.0 + tr * m2 / 3.0 - det
+    disc = -(4.0 * pp * pp * pp + 27.0 * qq * qq)
+    scale = max(abs(pp) ** 1.5, abs(qq), 1e-300)
+    return disc > 1e-8 * scale * scale
+
+
+@nb.njit(cache=True)
+def _newton_side(x, tr, m2, det, side):
+    """(ok, bound) from the guess x: side = 1 bounds the largest root from above, -1 the smallest
+    from below (module docstring); ok is False where x is not provably outside the spectrum."""
+    if side * (x - tr / 3.0) <= 0.0:
+        return False, x
+    for k in range(NEWTON_STEPS):
+        pv, dv, ep, ed = _poly(x, tr, m2, det)
+        if not dv > ed:
+            return k > 0, x
+        gap = side * pv - ep            # a lower bound of |p(x)| on the outer side, if > 0
+        if not gap > 0.0:
+            return k > 0, x             # at the root to rounding: the previous iterate is the bound
+        x = x - side * gap / (dv + ed)
+    return True, x + side * 4.0 * _EPS * abs(x)
+
+
+@nb.njit(cache=True)
+def newton_bounds(tr, m2, det, lo_guess, hi_guess):
+    """(ok, lower bound of the smallest root, upper bound of the largest) by Newton steps from
+    guesses below / above the spectrum; ok is False where the cubic must decide."""
+    if not _all_real(tr, m2, det):
+        return False, lo_guess, hi_guess
+    ok_hi, hi = _newton_side(hi_guess, tr, m2, det, 1.0)
+    if not ok_hi:
+        return False, lo_guess, hi_guess
+    ok_lo, lo = _newton_side(lo_guess, tr, m2, det, -1.0)
+    return ok_lo, lo, hi
+
+
+@nb.njit(cache=True)
+def bounds(tr, m2, det, lo_prev, hi_prev, newton):
+    """(lower, upper) eigenvalue bounds: Newton from just outside the previous bounds where
+    ``newton`` and provable, else the cubic's extreme roots (what the generic step uses)."""
+    if newton:
+        margin = GUESS_MARGIN * (hi_prev - lo_prev) + 1e-12 * (abs(hi_prev) + abs(lo_prev))
+        ok, lo, hi = newton_bounds(tr, m2, det, lo_prev - margin, hi_prev + margin)
+        if ok:
+            return lo, hi
+    real, l0, l1, l2 = roots_of(tr, m2, det)
+    return l0, l2
+
+
+@nb.njit(cache=True)
+def cell_row(q, p, lo_prev, hi_prev, newton):
+    """(h, W, regime, F0, F1, F2, eigenvalue lower bound, upper bound, |U|) of the state q, the
+    quantities the step uses, each to the bit as the model's own kernels compute it
+    (``flux``, ``signal_speeds``, ``face_admissible``) where ``newton`` is False."""
+    h, w, regime = _recover(q, p)
+    a_flux, a_jac, slope = _alphas(w / h, p)
+    iw = _inv_w(w, p[P_WEPS])
+    f = flux_of(q[2], h, iw, a_flux, p)
+    tr, m2, det = char_poly(jac_of(q, p, h, w, regime, iw, a_jac, slope))
+    lo, hi = bounds(tr, m2, det, lo_prev, hi_prev, newton)
+    return h, w, float(regime), f[0], f[1], f[2], lo, hi, abs(q[2]) * iw / a_flux
+
+
+@nb.njit(cache=True)
+def store_row(rows, i, r):
+    for k in range(ROW_COLUMNS):
+        rows[i, k] = r[k]
+
+
+@nb.njit(cache=True)
+def fresh_row(q, p):
+    """``cell_row`` with the cubic's bounds (no previous row to start from)."""
+    return cell_row(q, p, 0.0, 0.0, False)
+
