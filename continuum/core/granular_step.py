@@ -26,15 +26,14 @@ import math
 
 import numba as nb
 
-from continuum.core.riemann import OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, path_jump_fluxes, \
-    rusanov_of
+from continuum.core.riemann import OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, rusanov_of
 from continuum.core.scheme import EVOLVING_FIELD, FIELD_FLOOR, _faces, _load, _seen_from, _store
 from continuum.models import granular_cells as gc
 from continuum.models import granular_erosion as ge
 from continuum.models import granular_friction as gf
 from continuum.models import granular_waves as gw
 from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
-from continuum.models.granular import admissible, to_reconstruction
+from continuum.models.granular import P_G, admissible, ncp_integral_of, to_reconstruction
 from continuum.models.model_table import GRANULAR
 
 
@@ -50,6 +49,14 @@ def _flux(r):
 
 
 @nb.njit(cache=True)
+def _path_jump(ql, qr, rl, rr, p):
+    """``riemann.path_jump_fluxes`` of the granular model from the two states' rows."""
+    b = ncp_integral_of(rl[gc.ROW_H], rl[gc.ROW_W], ql[1], rr[gc.ROW_H], rr[gc.ROW_W], qr[1], p[P_G])
+    return (rr[gc.ROW_FLUX] - rl[gc.ROW_FLUX], rr[gc.ROW_FLUX + 1] - rl[gc.ROW_FLUX + 1],
+            (rr[gc.ROW_FLUX + 2] - rl[gc.ROW_FLUX + 2]) + b)
+
+
+@nb.njit(cache=True)
 def _interface(solver, ql, qr, rl, rr, pl, pr):
     """(D-, D+, s) of the interface (ql, qr) whose rows are rl, rr: ``fluctuations_fluxes`` with
     the fluxes, depths and eigenvalue bounds taken from the rows."""
@@ -58,7 +65,7 @@ def _interface(solver, ql, qr, rl, rr, pl, pr):
     if pl[P_WIDTH] != pr[P_WIDTH] or pl[P_GEOMETRY] != pr[P_GEOMETRY]:
         # a rigid-base, static-bed or width step: the states the solver sees are not these
         return fluctuations_fluxes(solver, GRANULAR, ql, qr, fl, fr, pl, pr)
-    a = path_jump_fluxes(GRANULAR, ql, qr, fl, fr, pl)
+    a = _path_jump(ql, qr, rl, rr, pl)
     sl = min(rl[gc.ROW_LO], rr[gc.ROW_LO])
     sr = max(rl[gc.ROW_HI], rr[gc.ROW_HI])
     if solver == RUSANOV or (solver == OSHER and ql[2] * qr[2] < 0.0):
@@ -164,7 +171,7 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         if s > smax:
             smax = s
         if second:
-            a = path_jump_fluxes(GRANULAR, ql_i, qr_i, _flux(rl_i), _flux(rr_i), p_i)
+            a = _path_jump(ql_i, qr_i, rl_i, rr_i, p_i)
             qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
                   q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
                   q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
@@ -173,7 +180,10 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
                   q0[1] - r * (dp_prev[1] + dm[1]),
                   q0[2] - r * (dp_prev[2] + dm[2]))
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
-        qn, lost = gf.source_step_split(qn, q0, q_half, p_i, dt, second)
+        # the friction weighs the layer of the cell's row (its W and regime before the step) and
+        # hands back the new state's recovery where it made it
+        qn, lost, known, h, w, regime = gf.source_step_known(qn, q0, r0[gc.ROW_W], int(r0[gc.ROW_REGIME]),
+                                                             q_half, p_i, dt, second)
         removed += lost * p_i[P_WIDTH]
         _store(q_new, i, qn)
         p_new = p_i
@@ -181,7 +191,11 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
             z_new = ge.bed_update(qn, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx, geometry[i, FIELD_FLOOR])
             geometry[i, EVOLVING_FIELD] = z_new
             p_new = with_geometry(p, geometry[i, 0], z_new)
-        row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+            known = known and z_new == p_i[P_GEOMETRY]
+        if known:
+            row_new = gc.row_of(qn, p_new, h, w, regime, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+        else:
+            row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
         gc.store_row(rows_new, i, row_new)
         if bad < 0:
             if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \

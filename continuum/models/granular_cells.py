@@ -41,7 +41,10 @@ _EPS = 2.220446049250313e-16
 # the guess lies this fraction of the previous bounds' spread outside them (a step moves the
 # eigenvalues of a smooth flow by far less; a guess inside the spectrum falls back to the cubic)
 GUESS_MARGIN = 1e-3
-NEWTON_STEPS = 2   # two steps: from 1e-3 of the spread outside, the bound is tight to ~1e-12
+# one step: from 1e-3 of the spread outside, the bound lies about 1e-6 of the spread outside the
+# root (Newton's error, p''/(2 p') times the guess's distance squared); the next step's guess
+# starts from it again, so the bounds do not drift
+NEWTON_STEPS = 1
 
 
 @nb.njit(cache=True)
@@ -62,8 +65,8 @@ def _all_real(tr, m2, det):
     pp = m2 - tr * tr / 3.0
     qq = -2.0 * tr * tr * tr / 27.0 + tr * m2 / 3.0 - det
     disc = -(4.0 * pp * pp * pp + 27.0 * qq * qq)
-    scale = max(abs(pp) ** 1.5, abs(qq), 1e-300)
-    return disc > 1e-8 * scale * scale
+    # the cubic's scale^2 = max(|P|^1.5, |Q|)^2, without the power (a fifth of this kernel)
+    return disc > 1e-8 * max(abs(pp * pp * pp), qq * qq, 1e-300)
 
 
 @nb.njit(cache=True)
@@ -115,6 +118,12 @@ def cell_row(q, p, lo_prev, hi_prev, newton):
     quantities the step uses, each to the bit as the model's own kernels compute it
     (``flux``, ``signal_speeds``, ``face_admissible``) where ``newton`` is False."""
     h, w, regime = _recover(q, p)
+    return row_of(q, p, h, w, regime, lo_prev, hi_prev, newton)
+
+
+@nb.njit(cache=True)
+def row_of(q, p, h, w, regime, lo_prev, hi_prev, newton):
+    """``cell_row`` of a state whose recovery (h, W, regime) on p is known."""
     a_flux, a_jac, slope = _alphas(w / h, p)
     iw = _inv_w(w, p[P_WEPS])
     f = flux_of(q[2], h, iw, a_flux, p)

@@ -1,5 +1,6 @@
-"""Coulomb bed friction of the granular model, applied implicitly (it stops a flow,
-never reverses it), in the time step and in the second-order predictor.
+"""Coulomb bed friction of the granular model, in the time step (explicit where the flow moves
+on smoothly, backward Euler where it starts, stops or changes regime; it stops a flow, never
+reverses it) and in the second-order predictor.
 State and parameters: :mod:`continuum.models.granular`.
 """
 from __future__ import annotations
@@ -163,7 +164,34 @@ def source_step(q, p, dt):
 @nb.njit(cache=True)
 def source_step_split(q, q_old, q_half, p, dt, second):
     """Coulomb bed friction over dt after the hyperbolic update q, then deposition/dilation:
-    (new state, mixture volume removed).
+    (new state, mixture volume removed). ``source_step_known`` with q_old's layer recovered
+    where it is needed."""
+    qn, removed, known, h, w, regime = source_step_known(q, q_old, -1.0, -1, q_half, p, dt, second)
+    return qn, removed
+
+
+@nb.njit(cache=True)
+def _explicit_first_order(q, q_old, w_old, regime_old, p, dt):
+    """(|Q3| after an explicit Coulomb step with the layer of q_old, its recovery) or (-1, ...)
+    where the backward Euler step must decide (see ``source_step_known``)."""
+    if w_old < 0.0:
+        h_old, w_old, regime_old = _recover(q_old, p)
+    q3 = q[2]
+    brake = dt * p[P_G] * p[P_SINPHI] * w_old
+    if not brake < 0.5 * abs(q3):
+        return -1.0, 0.0, 0.0, -1
+    x = abs(q3) - brake
+    h, w, regime = _recover((q[0], q[1], x if q3 > 0.0 else -x), p)
+    if regime != regime_old:
+        return -1.0, 0.0, 0.0, -1
+    return x, h, w, regime
+
+
+@nb.njit(cache=True)
+def source_step_known(q, q_old, w_old, regime_old, q_half, p, dt, second):
+    """``source_step_split`` with q_old's recovered W and regime given (w_old < 0: recover them
+    if needed): (new state, mixture volume removed, known, h, W, regime), where known says that
+    (h, W, regime) is the recovery of the new state on p (so the step need not recover it again).
 
     On an inclined plane (``plane_angle`` theta) gravity along it, g sin(theta) W, is added
     first (explicitly, W of q_half), so the Coulomb test weighs it with the pressure push.
@@ -171,16 +199,17 @@ def source_step_split(q, q_old, q_half, p, dt, second):
     Static and dynamic friction: a cell that was at rest (q_old's momentum 0) starts only
     if the step's impulse exceeds the static friction dt g sin(phi_s) W_rest of its
     resting layer; once moving, the dynamic friction dQ3/dt = -g W sin(phi) sign(U) acts.
-    First order: backward Euler (``_friction``). Second order (``second``): the explicit
-    midpoint rule, W from q_half (the cell at t + dt/2, the mean of its predicted faces),
-    with a stopping projection (friction brings |Q3| to 0 at most, never reverses it):
-    second order in time where the flow is smooth. Where q_half and q are in different
-    recovery regimes or directions (a layer starting, stopping, reaching the rigid base:
-    W jumps with the momentum there, e.g. from a resting layer to a deep column), or where
-    the friction would take more than half the momentum in one step (stiff: a creeping
-    compact column, whose explicit friction oscillated for a second in the failed pile),
-    the backward Euler step is used instead, so friction is weighed against the layer it
-    acts on and the flow stops where it should.
+    First order, a cell moving on in its direction: the explicit Coulomb step with the W of
+    the cell before the step (the step's own cached value), Q3 -= dt g sin(phi) W_old sign(U).
+    Second order (``second``): the explicit midpoint rule, W from q_half (the cell at t + dt/2,
+    the mean of its predicted faces): second order in time where the flow is smooth. Both
+    explicit steps are taken only where the friction removes less than half the momentum
+    (so they never reverse it) and the layer keeps its recovery regime (q_old's, resp. q_half's):
+    where it starts, stops, reaches the rigid base (W jumps with the momentum there, e.g. from
+    a resting layer to a deep column), or where the friction is stiff (a creeping compact
+    column, whose explicit friction oscillated for a second in the failed pile), the backward
+    Euler step (``_friction``) is used instead, so friction is weighed against the layer it
+    acts on and the flow stops where it should, never reversing.
 
     Deposition: a cell at rest (Q3 = 0 after friction) or whose layer holds no
     solids (C h = 0) arrests into the resting layer: its excess mixture volume
@@ -191,6 +220,9 @@ def source_step_split(q, q_old, q_half, p, dt, second):
     q1 = q[0]
     q2 = q[1]
     q3 = q[2]
+    known = False
+    h = w = 0.0
+    regime = -1
     if p[P_GX] != 0.0:
         q3 = _plane_step(q, q_old, p, dt)
     elif q3 != 0.0:
@@ -205,15 +237,23 @@ def source_step_split(q, q_old, q_half, p, dt, second):
                 brake = dt * p[P_G] * p[P_SINPHI] * w_half
                 if regime_half == regime and brake < 0.5 * abs(q3):
                     x = abs(q3) - brake
+            elif not second and q_old[2] * q3 > 0.0:
+                x, h, w, regime = _explicit_first_order(qd, q_old, w_old, regime_old, p, dt)
+                known = x >= 0.0
             if x < 0.0:
-                # first order, or the layer changes regime within the step (starts, stops,
-                # reaches the rigid base): W depends on the momentum there, implicitly
+                # the layer changes regime within the step (starts, stops, reaches the rigid
+                # base) or the friction is stiff: W depends on the momentum there, implicitly
                 x = _friction(qd, p, dt, p[P_SINPHI])
         q3 = x if q3 > 0.0 else -x
     if q3 != 0.0:
-        h, w, regime = _recover((q1, q2, q3), p)
+        if not known:
+            h, w, regime = _recover((q1, q2, q3), p)
+            known = True
         if w < p[P_WEPS]:
             q3 = 0.0          # the layer holds less solids than half a resting layer: it arrests
+            known = False
+    else:
+        known = False
     removed = 0.0
     m = cs * q2 - q1
     if q3 == 0.0:
@@ -227,4 +267,5 @@ def source_step_split(q, q_old, q_half, p, dt, second):
         dv = -m / cs
         q2 += dv
         removed -= dv
-    return (q1, q2, q3), removed
+        known = False
+    return (q1, q2, q3), removed, known, h, w, regime
