@@ -26,21 +26,24 @@ import math
 
 import numba as nb
 
+from continuum.core.reconstruction import limited_slope
 from continuum.core.riemann import OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, rusanov_of
-from continuum.core.scheme import EVOLVING_FIELD, FIELD_FLOOR, _faces, _load, _seen_from, _store
+from continuum.core.scheme import EVOLVING_FIELD, FIELD_FLOOR, _load, _seen_from, _store
 from continuum.models import granular_cells as gc
 from continuum.models import granular_erosion as ge
 from continuum.models import granular_friction as gf
 from continuum.models import granular_waves as gw
 from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
-from continuum.models.granular import P_G, admissible, ncp_integral_of, to_reconstruction
+from continuum.models.granular import (CREEP_SPEED, P_CSTAR, P_G, P_WEPS, _inv_w, _recover, admissible, alpha_of_c,
+                                       face_speed_admissible, flux_of, from_reconstruction, ncp_integral_of,
+                                       to_reconstruction)
 from continuum.models.model_table import GRANULAR
 
 
 @nb.njit(cache=True)
 def _row(rows, i):
     return (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4], rows[i, 5], rows[i, 6], rows[i, 7],
-            rows[i, 8])
+            rows[i, 8], rows[i, 9], rows[i, 10], rows[i, 11], rows[i, 12], rows[i, 13], rows[i, 14])
 
 
 @nb.njit(cache=True)
@@ -57,7 +60,7 @@ def _path_jump(ql, qr, rl, rr, p):
 
 
 @nb.njit(cache=True)
-def _interface(solver, ql, qr, rl, rr, pl, pr):
+def _interface(solver, ql, qr, rl, rr, pl, pr, newton):
     """(D-, D+, s) of the interface (ql, qr) whose rows are rl, rr: ``fluctuations_fluxes`` with
     the fluxes, depths and eigenvalue bounds taken from the rows."""
     fl = _flux(rl)
@@ -75,7 +78,21 @@ def _interface(solver, ql, qr, rl, rr, pl, pr):
     if solver == OSHER:
         return osher_of(GRANULAR, ql, qr, a, gw.bed_jump_of(ql, qr, rl[gc.ROW_H], rr[gc.ROW_H]),
                         max(abs(sl), abs(sr)), pl)
-    return hllem_of(GRANULAR, ql, qr, a, sl, sr, pl)
+    return hllem_of(ql, qr, a, sl, sr, _intermediate_field(ql, qr, rl, rr, pl, newton))
+
+
+@nb.njit(cache=True)
+def _intermediate_field(ql, qr, rl, rr, p, newton):
+    """``granular_waves.intermediate_field`` from the rows: their matrices, and the middle
+    eigenvalue by Newton from the one their bounds imply (tr - lo - hi) where ``newton``."""
+    if ql[2] == 0.0 and qr[2] == 0.0:
+        return True, 0.0, (p[P_CSTAR], 1.0, 0.0), gw.bed_jump_of(ql, qr, rl[gc.ROW_H], rr[gc.ROW_H])
+    j = gw.mean_jac(gc.row_matrix(rl), gc.row_matrix(rr))
+    guess = j[4] + j[8] - 0.5 * (rl[gc.ROW_LO] + rr[gc.ROW_LO] + rl[gc.ROW_HI] + rr[gc.ROW_HI])
+    real, l1 = gc.middle_eigenvalue(j, guess, newton)
+    if not real:
+        return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    return gw.middle_field(ql, qr, j, l1)
 
 
 @nb.njit(cache=True)
@@ -86,11 +103,51 @@ def fill_rows(q, rows, p, geometry, first, last):
 
 
 @nb.njit(cache=True)
+def _face_state(qf, p):
+    """(h, W, regime, 1/W, alpha, |U|) of a reconstructed face state, recovered once."""
+    h, w, regime = _recover(qf, p)
+    iw = _inv_w(w, p[P_WEPS])
+    a = alpha_of_c(w / h, p)
+    return h, w, regime, iw, a, abs(qf[2]) * iw / a
+
+
+@nb.njit(cache=True)
 def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
-    """``scheme._faces`` of one cell and the rows of its two faces (bounds from the cell's row)."""
-    ql, qr = _faces(GRANULAR, limiter, wm, w0, wp, q0, p, half, half_dt)
+    """``scheme._faces`` of one cell, and the rows of its two faces (bounds from the cell's row):
+    the same reconstruction, predictor and face tests (``granular.face_admissible``), with the
+    cell's recovery from its row and each face state recovered once."""
+    u0 = r0[gc.ROW_SPEED]
+    if q0[2] == 0.0 or u0 < CREEP_SPEED:
+        return q0, q0, r0, r0          # a cell at rest is not reconstructed (face_admissible)
+    h0 = r0[gc.ROW_H]
+    regime0 = int(r0[gc.ROW_REGIME])
+    s0 = 0.5 * limited_slope(limiter, w0[0] - wm[0], wp[0] - w0[0])
+    s1 = 0.5 * limited_slope(limiter, w0[1] - wm[1], wp[1] - w0[1])
+    s2 = 0.5 * limited_slope(limiter, w0[2] - wm[2], wp[2] - w0[2])
+    ql = from_reconstruction((w0[0] - s0, w0[1] - s1, w0[2] - s2), p)
+    qr = from_reconstruction((w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
+    if not (admissible(ql, p) and admissible(qr, p)):
+        return q0, q0, r0, r0
+    hl, wl, _, iwl, al, ul = _face_state(ql, p)
+    hr, wr, _, iwr, ar, ur = _face_state(qr, p)
+    if not (face_speed_admissible(hl, ul, h0, regime0, u0, p) and face_speed_admissible(hr, ur, h0, regime0, u0, p)):
+        return q0, q0, r0, r0
+    # Hancock predictor: both faces move by the cell's own jump over dt/2, with the friction
+    # over dt/2 (scheme._faces)
+    fl = flux_of(ql[2], hl, iwl, al, p)
+    fr = flux_of(qr[2], hr, iwr, ar, p)
+    a = (fr[0] - fl[0], fr[1] - fl[1], (fr[2] - fl[2]) + ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
+    ql = gf.predictor_source_known(ql, wl, (ql[0] - half * a[0], ql[1] - half * a[1], ql[2] - half * a[2]),
+                                   p, half_dt)
+    qr = gf.predictor_source_known(qr, wr, (qr[0] - half * a[0], qr[1] - half * a[1], qr[2] - half * a[2]),
+                                   p, half_dt)
+    if not (admissible(ql, p) and admissible(qr, p)):
+        return q0, q0, r0, r0
     rl = gc.cell_row(ql, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
     rr = gc.cell_row(qr, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+    if not (face_speed_admissible(rl[gc.ROW_H], rl[gc.ROW_SPEED], h0, regime0, u0, p)
+            and face_speed_admissible(rr[gc.ROW_H], rr[gc.ROW_SPEED], h0, regime0, u0, p)):
+        return q0, q0, r0, r0
     return ql, qr, rl, rr
 
 
@@ -136,7 +193,7 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         rl_next = _row(rows, ng)
         qr_next = ql_next
         rr_next = rl_next
-    dm, dp_prev, smax = _interface(solver, qr_prev, ql_next, rr_prev, rl_next, p_prev, p_i)
+    dm, dp_prev, smax = _interface(solver, qr_prev, ql_next, rr_prev, rl_next, p_prev, p_i, newton)
     f_prev = _flux(rr_prev)
     b_prev = p_prev[P_WIDTH]
     for k in range(3):
@@ -167,7 +224,7 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
             rl_next = _row(rows, i + 1)
             qr_next = ql_next
             rr_next = rl_next
-        dm, dp, s = _interface(solver, qr_i, ql_next, rr_i, rl_next, p_i, p_next)
+        dm, dp, s = _interface(solver, qr_i, ql_next, rr_i, rl_next, p_i, p_next, newton)
         if s > smax:
             smax = s
         if second:

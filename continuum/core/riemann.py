@@ -127,12 +127,13 @@ def osher_of(model, ql, qr, a, b, s, p):
 def _hllem(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
-    return hllem_of(model, ql, qr, a, sl, sr, p)
+    return hllem_of(ql, qr, a, sl, sr, mt.intermediate_field(model, ql, qr, p))
 
 
 @nb.njit(cache=True)
-def hllem_of(model, ql, qr, a, sl, sr, p):
-    """HLLEM's (D-, D+, s) from the path jump a and the signal-speed bounds (sl, sr)."""
+def hllem_of(ql, qr, a, sl, sr, field):
+    """HLLEM's (D-, D+, s) from the path jump a, the signal-speed bounds (sl, sr) and the
+    intermediate field (present, lambda, r, strength)."""
     smax = max(abs(sl), abs(sr))
     sl = min(sl, 0.0)
     sr = max(sr, 0.0)
@@ -141,7 +142,7 @@ def hllem_of(model, ql, qr, a, sl, sr, p):
         half = (0.5 * a[0], 0.5 * a[1], 0.5 * a[2])
         return half, half, smax
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
-    present, lam, r, strength = mt.intermediate_field(model, ql, qr, p)
+    present, lam, r, strength = field
     e0 = dq[0]
     e1 = dq[1]
     e2 = dq[2]

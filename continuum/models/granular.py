@@ -420,11 +420,18 @@ def face_admissible(qf, q0, p):
     if u0 < CREEP_SPEED:
         return False
     hf, wf, rf = _recover(qf, p)
+    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / alpha_of_c(wf / hf, p)
+    return face_speed_admissible(hf, uf, h0, r0, u0, p)
+
+
+@nb.njit(cache=True)
+def face_speed_admissible(hf, uf, h0, r0, u0, p):
+    """The last part of ``face_admissible`` (past admissible(qf), Q3 != 0 and the creep test),
+    from the face's depth and speed and the cell's depth, regime and speed."""
     if p[P_EROSION_SPEED] > 0.0 and r0 == BASE and abs(hf - h0) > 0.5 * h0:
         # under the erosion law a layer down to its static bed takes its depth from the face's
         # surface: a sheet a few grains thick on a slope (the face's eta moves by more than the
         # sheet is deep) would get faces of very different depths at one momentum, and such
         # sheets kept creeping at 0.2 m/s on slopes below the friction at second order
         return False
-    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / alpha_of_c(wf / hf, p)
     return uf <= 2.0 * u0 + math.sqrt(p[P_G] * max(h0, hf))

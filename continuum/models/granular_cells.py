@@ -22,6 +22,8 @@ Complex roots (the cubic then bounds by the real part +- the imaginary one) go t
 """
 from __future__ import annotations
 
+import math
+
 import numba as nb
 
 from continuum.models.granular import P_WEPS, _alphas, _inv_w, _recover, flux_of
@@ -35,7 +37,8 @@ ROW_FLUX = 3       # the flux, columns 3, 4, 5
 ROW_LO = 6         # lower bound of the smallest eigenvalue [m/s]
 ROW_HI = 7         # upper bound of the largest eigenvalue [m/s]
 ROW_SPEED = 8      # |U| (the second-order face test's cell speed) [m/s]
-ROW_COLUMNS = 9
+ROW_JAC = 9        # the matrix A's rows 2 and 3 (a10, a11, a12, a20, a21, a22; row 1 is (0, 0, 1))
+ROW_COLUMNS = 15
 
 _EPS = 2.220446049250313e-16
 # the guess lies this fraction of the previous bounds' spread outside them (a step moves the
@@ -114,9 +117,9 @@ def bounds(tr, m2, det, lo_prev, hi_prev, newton):
 
 @nb.njit(cache=True)
 def cell_row(q, p, lo_prev, hi_prev, newton):
-    """(h, W, regime, F0, F1, F2, eigenvalue lower bound, upper bound, |U|) of the state q, the
-    quantities the step uses, each to the bit as the model's own kernels compute it
-    (``flux``, ``signal_speeds``, ``face_admissible``) where ``newton`` is False."""
+    """(h, W, regime, F0, F1, F2, eigenvalue lower bound, upper bound, |U|, A's rows 2 and 3) of
+    the state q, the quantities the step uses, each to the bit as the model's own kernels compute
+    it (``flux``, ``signal_speeds``, ``face_admissible``, ``_jac``) where ``newton`` is False."""
     h, w, regime = _recover(q, p)
     return row_of(q, p, h, w, regime, lo_prev, hi_prev, newton)
 
@@ -127,9 +130,40 @@ def row_of(q, p, h, w, regime, lo_prev, hi_prev, newton):
     a_flux, a_jac, slope = _alphas(w / h, p)
     iw = _inv_w(w, p[P_WEPS])
     f = flux_of(q[2], h, iw, a_flux, p)
-    tr, m2, det = char_poly(jac_of(q, p, h, w, regime, iw, a_jac, slope))
+    j = jac_of(q, p, h, w, regime, iw, a_jac, slope)
+    tr, m2, det = char_poly(j)
     lo, hi = bounds(tr, m2, det, lo_prev, hi_prev, newton)
-    return h, w, float(regime), f[0], f[1], f[2], lo, hi, abs(q[2]) * iw / a_flux
+    return (h, w, float(regime), f[0], f[1], f[2], lo, hi, abs(q[2]) * iw / a_flux,
+            j[3], j[4], j[5], j[6], j[7], j[8])
+
+
+@nb.njit(cache=True)
+def row_matrix(r):
+    """The matrix A of a row, as the 9-tuple ``granular_waves`` takes."""
+    return (0.0, 0.0, 1.0, r[ROW_JAC], r[ROW_JAC + 1], r[ROW_JAC + 2], r[ROW_JAC + 3], r[ROW_JAC + 4],
+            r[ROW_JAC + 5])
+
+
+@nb.njit(cache=True)
+def middle_eigenvalue(j, guess, newton):
+    """(real, middle eigenvalue) of the matrix j: Newton iterations from ``guess`` where
+    ``newton``, accepted once a step is below 1e-12 of the eigenvalues' scale at a point where
+    p' < 0 (the middle root is the only root with p' < 0, and there are then three real roots);
+    the cubic otherwise (``granular_waves.roots_of``: what the generic step uses)."""
+    tr, m2, det = char_poly(j)
+    if newton:
+        tol = 1e-12 * (abs(tr) + math.sqrt(abs(m2)))
+        x = guess
+        for _ in range(4):
+            pv, dv, ep, ed = _poly(x, tr, m2, det)
+            if not dv < -ed:
+                break
+            step = pv / dv
+            x -= step
+            if abs(step) <= tol:
+                return True, x
+    real, l0, l1, l2 = roots_of(tr, m2, det)
+    return real, l1
 
 
 @nb.njit(cache=True)

@@ -95,6 +95,12 @@ def predictor_source(q_before, q_after, p, dt):
       the closure would mobilise and froze the dam break at its first step.)
     """
     h, w, regime = _recover(q_before, p)
+    return predictor_source_known(q_before, w, q_after, p, dt)
+
+
+@nb.njit(cache=True)
+def predictor_source_known(q_before, w, q_after, p, dt):
+    """``predictor_source`` with the W of q_before known."""
     m0 = q_before[2]
     m1 = q_after[2] + dt * p[P_GX] * w        # gravity along an inclined plane (0 if none)
     if m1 == 0.0:

@@ -305,8 +305,9 @@ def intermediate_field(ql, qr, p):
 
     At rest (both states without momentum) it is the bed step: r = (C*, 1, 0), lambda = 0,
     the strength from ``bed_jump``, so a resting deposit of any shape gets no diffusion. In
-    moving flow it is the middle eigenpair of A at the mean state (r, and the left
-    eigenvector l with l . r = 1, strength l . dq); (C*, 1, 0) is not an eigenvector there,
+    moving flow it is the middle eigenpair (r, and the left
+    eigenvector l with l . r = 1, strength l . dq) of the mean of the two states' matrices
+    (``mean_jac``); (C*, 1, 0) is not an eigenvector there,
     and anti-diffusion along it let round-off grow in a uniform flow (to 14 % in 3 s). Where
     the eigenvalues are complex, or the eigenpair is ill-conditioned (|l| |r| > 1e4), the
     field is dropped (HLL). A uniform flow is kept either way: identical jumps at every
@@ -314,11 +315,28 @@ def intermediate_field(ql, qr, p):
     """
     if ql[2] == 0.0 and qr[2] == 0.0:
         return True, 0.0, (p[P_CSTAR], 1.0, 0.0), bed_jump(ql, qr, p)
-    qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
-    j = _jac(qm, p)
+    j = mean_jac(_jac(ql, p), _jac(qr, p))
     real, l0, l1, l2 = _cubic_roots(j)
     if not real:
         return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    return middle_field(ql, qr, j, l1)
+
+
+@nb.njit(cache=True)
+def mean_jac(ja, jb):
+    """The mean of two states' matrices A, whose middle eigenpair HLLEM resolves. (It was the
+    matrix of the mean state: that costs a third depth recovery and Jacobian per interface, while
+    the two states' own are the cells' (``granular_cells`` rows); both are consistent averages,
+    equal for equal states, and differ by O(dq^2).)"""
+    return (0.5 * (ja[0] + jb[0]), 0.5 * (ja[1] + jb[1]), 0.5 * (ja[2] + jb[2]),
+            0.5 * (ja[3] + jb[3]), 0.5 * (ja[4] + jb[4]), 0.5 * (ja[5] + jb[5]),
+            0.5 * (ja[6] + jb[6]), 0.5 * (ja[7] + jb[7]), 0.5 * (ja[8] + jb[8]))
+
+
+@nb.njit(cache=True)
+def middle_field(ql, qr, j, l1):
+    """``intermediate_field`` in moving flow, from the interface's matrix j and its middle
+    eigenvalue l1."""
     r = _eigvec(j, l1)
     jt = (j[0], j[3], j[6], j[1], j[4], j[7], j[2], j[5], j[8])
     lv = _eigvec(jt, l1)
