@@ -27,7 +27,8 @@ import math
 import numba as nb
 
 from continuum.core.reconstruction import limited_slope
-from continuum.core.riemann import OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, rusanov_of
+from continuum.core.riemann import (OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, path_jump_fluxes,
+                                    rusanov_of)
 from continuum.core.scheme import EVOLVING_FIELD, FIELD_FLOOR, _load, _seen_from, _store
 from continuum.models import granular_cells as gc
 from continuum.models import granular_erosion as ge
@@ -53,7 +54,10 @@ def _flux(r):
 
 @nb.njit(cache=True)
 def _path_jump(ql, qr, rl, rr, p):
-    """``riemann.path_jump_fluxes`` of the granular model from the two states' rows."""
+    """``riemann.path_jump_fluxes`` of the granular model from the two states' rows (the closed
+    form where their regimes agree, ``granular.ncp_integral``)."""
+    if rl[gc.ROW_REGIME] != rr[gc.ROW_REGIME]:
+        return path_jump_fluxes(GRANULAR, ql, qr, _flux(rl), _flux(rr), p)
     b = ncp_integral_of(rl[gc.ROW_H], rl[gc.ROW_W], ql[1], rr[gc.ROW_H], rr[gc.ROW_W], qr[1], p[P_G])
     return (rr[gc.ROW_FLUX] - rl[gc.ROW_FLUX], rr[gc.ROW_FLUX + 1] - rl[gc.ROW_FLUX + 1],
             (rr[gc.ROW_FLUX + 2] - rl[gc.ROW_FLUX + 2]) + b)
@@ -128,15 +132,18 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
     qr = from_reconstruction((w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
     if not (admissible(ql, p) and admissible(qr, p)):
         return q0, q0, r0, r0
-    hl, wl, _, iwl, al, ul = _face_state(ql, p)
-    hr, wr, _, iwr, ar, ur = _face_state(qr, p)
+    hl, wl, regime_l, iwl, al, ul = _face_state(ql, p)
+    hr, wr, regime_r, iwr, ar, ur = _face_state(qr, p)
     if not (face_speed_admissible(hl, ul, h0, regime0, u0, p) and face_speed_admissible(hr, ur, h0, regime0, u0, p)):
         return q0, q0, r0, r0
     # Hancock predictor: both faces move by the cell's own jump over dt/2, with the friction
     # over dt/2 (scheme._faces)
     fl = flux_of(ql[2], hl, iwl, al, p)
     fr = flux_of(qr[2], hr, iwr, ar, p)
-    a = (fr[0] - fl[0], fr[1] - fl[1], (fr[2] - fl[2]) + ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
+    if regime_l == regime_r:
+        a = (fr[0] - fl[0], fr[1] - fl[1], (fr[2] - fl[2]) + ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
+    else:
+        a = path_jump_fluxes(GRANULAR, ql, qr, fl, fr, p)
     ql = gf.predictor_source_known(ql, wl, (ql[0] - half * a[0], ql[1] - half * a[1], ql[2] - half * a[2]),
                                    p, half_dt)
     qr = gf.predictor_source_known(qr, wr, (qr[0] - half * a[0], qr[1] - half * a[1], qr[2] - half * a[2]),

@@ -8,8 +8,9 @@ left cell) and D+ (to the right cell) with
     D- + D+ = F(qr) - F(ql) + int_0^1 B(psi(s)) dpsi/ds ds
 
 along the straight segment psi(s) = ql + s (qr - ql), integrated with 3-point
-Gauss-Legendre (the granular model: along the path linear in its primitive variables
-(eta, h, C), in closed form, ``model_table.ncp_integral``), and the largest signal
+Gauss-Legendre (the granular model between states of one recovery regime: along the path
+linear in its primitive variables (eta, h, C), in closed form, ``model_table.ncp_integral``),
+and the largest signal
 speed it used (for the CFL check).
 
 Solvers: path-conservative Rusanov, the Dumbser-Toro DOT Osher solver, and the
@@ -66,10 +67,11 @@ def path_jump_fluxes(model, ql, qr, fl, fr, p):
     a1 = fr[1] - fl[1]
     a2 = fr[2] - fl[2]
     if model == mt.GRANULAR:
-        # the granular model's path is linear in its primitive variables, where the integral
-        # has a closed form (granular.ncp_integral_of)
-        b = mt.ncp_integral(model, ql, qr, p)
-        return (a0 + b[0], a1 + b[1], a2 + b[2])
+        # within one recovery regime the granular model's path is linear in its primitive
+        # variables, where the integral has a closed form (granular.ncp_integral)
+        closed, b = mt.ncp_integral(model, ql, qr, p)
+        if closed:
+            return (a0 + b[0], a1 + b[1], a2 + b[2])
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     for j in range(3):
         b = mt.ncp(model, _along(ql, dq, _GL_S[j]), dq, p)

@@ -259,11 +259,12 @@ def ncp_integral_of(hl, wl, eta_l, hr, wr, eta_r, g):
 
         g [d eta (2 W_l + 2 W_r + C_l h_r + C_r h_l) / 6 + dC (h_l^2 + h_l h_r + h_r^2) / 6].
 
-    This path replaced the straight segment in Q with 3-point Gauss-Legendre: along that segment
-    the recovered h and C are not polynomials (h = (K/M)^(2/3) and its regimes), so the rule was
-    not exact, and it cost three depth recoveries per interface (docs/continuum-core.md, "Speed:
-    the granular model"). The end states are the same, so the scheme stays consistent; a uniform
-    flow (equal h and C) gets g W d eta exactly, as before."""
+    Used between two states in the same recovery regime (``ncp_integral``): there the path is
+    the straight segment in Q where h is constant along it (regimes REST, CAPPED), and elsewhere
+    (FREE, FLOOR, BASE: h or C not linear in Q) a smooth path whose integral differs from the
+    segment's by O(|dQ|^3), so the scheme's order is kept; a uniform flow (equal h and C) gets
+    g W d eta exactly, as before. It replaced 3-point Gauss-Legendre along the segment, which
+    costs three depth recoveries per interface (docs/continuum-core.md, "Speed")."""
     cl = wl / hl
     cr = wr / hr
     return g * ((eta_r - eta_l) * (2.0 * wl + 2.0 * wr + cl * hr + cr * hl)
@@ -272,10 +273,17 @@ def ncp_integral_of(hl, wl, eta_l, hr, wr, eta_r, g):
 
 @nb.njit(cache=True)
 def ncp_integral(ql, qr, p):
-    """(0, 0, ``ncp_integral_of``) of the interface (ql, qr) on the parameters p."""
-    hl, wl, _ = _recover(ql, p)
-    hr, wr, _ = _recover(qr, p)
-    return (0.0, 0.0, ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
+    """(closed, (0, 0, ``ncp_integral_of``)) of the interface (ql, qr) on the parameters p:
+    closed is False where the two states' recovery regimes differ (a column flowing down to the
+    rigid base next to a resting layer, a layer starting or stopping): there the path matters at
+    O(1) (h jumps by orders of magnitude while C stays near C*), and it stays the straight
+    segment in Q with the Riemann solvers' Gauss rule, on which the model was verified (the
+    primitive path there made the dam break's L1 error 25 % larger at 200 to 400 cells)."""
+    hl, wl, rl = _recover(ql, p)
+    hr, wr, rr = _recover(qr, p)
+    if rl != rr:
+        return False, (0.0, 0.0, 0.0)
+    return True, (0.0, 0.0, ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
 
 
 @nb.njit(cache=True)

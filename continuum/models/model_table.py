@@ -7,8 +7,8 @@ branch per function here and an entry in ``continuum.models.registry``; the Riem
 solvers and the time stepping never change.
 
 Kernel interface (all on 3-tuples of float64 ``q``, parameter vector ``p``):
-flux(q, p) -> F; ncp(q, dq, p) -> B(q) dq; ncp_integral(ql, qr, p) -> the integral of
-B along the model's path where it has a closed form; eigenvalues(q, p) -> 3-tuple;
+flux(q, p) -> F; ncp(q, dq, p) -> B(q) dq; ncp_integral(ql, qr, p) -> (closed, the integral of
+B along the model's path where it has a closed form); eigenvalues(q, p) -> 3-tuple;
 max_abs_speed(q, p); signal_speeds(ql, qr, p) -> (s_left, s_right);
 abs_matrix_times(q, dq, b, p) -> |A(q)| dq (b: the interface's bed-step strength,
 bed_jump(ql, qr, p)); intermediate_field(ql, qr, p) -> (present, lambda, r,
@@ -66,12 +66,13 @@ def ncp(model, q, dq, p):
 
 @nb.njit(cache=True)
 def ncp_integral(model, ql, qr, p):
-    """The non-conservative product integrated along the model's own path from ql to qr, for
-    models whose path has a closed form (granular: linear in (eta, h, C)); the others' path is
-    the straight segment, integrated by the Riemann solvers' Gauss rule."""
+    """(closed, integral): the non-conservative product integrated along the model's own path
+    from ql to qr where it has a closed form (granular: linear in (eta, h, C) between states of
+    one recovery regime); closed is False where the path is the straight segment, integrated by
+    the Riemann solvers' Gauss rule (every other interface and model)."""
     if model == GRANULAR:
         return gr.ncp_integral(ql, qr, p)
-    return _ZERO
+    return False, _ZERO
 
 
 @nb.njit(cache=True)
