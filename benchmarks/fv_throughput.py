@@ -140,11 +140,12 @@ def mcups(cells: int, solver: str, order: int, steps: int, repeats: int,
     return wall, cpu, loop
 
 
-def granular_mcups(cells: int, solver: str, order: int, steps: int, repeats: int):
+def granular_mcups(cells: int, solver: str, order: int, steps: int, repeats: int, fused: bool = True):
     """Granular uniform flow: best (wall-clock, whole-solve CPU, time-loop CPU) Mcups, the
-    steps taken and the smallest velocity at the end (the flow must still move)."""
+    steps taken and the smallest velocity at the end (the flow must still move). ``fused``:
+    the granular step (continuum.core.granular_step), else the generic step, its baseline."""
     wall, cpu, loop, sol = timed(granular_case, cells, solver, order, steps, repeats,
-                                 granular_case(64, solver, order, 5))
+                                 granular_case(64, solver, order, 5), fused)
     return wall, cpu, loop, sol.steps, float(sol.final("U").min())
 
 
@@ -318,7 +319,9 @@ def granular(sizes: dict, repeats: int, quick: bool, sw_loop_cpu: dict, sw_fused
     """The granular model on the same cell counts, set next to the shallow-water time-loop CPU
     figures of the same solver and order from this run (the generic path, the scheme the granular
     model runs on; first order: also the fused path's whole-solve CPU figures). At 1e6 cells fewer
-    steps than the shallow water (a granular step costs more), never fewer cells."""
+    steps than the shallow water (a granular step costs more), never fewer cells. The granular
+    step (continuum.core.granular_step) is measured alternately with its baseline, the generic
+    step (``solve(case, fused=False)``, what the model ran on before), in the same run."""
     steps = {n: s if n < 1_000_000 else (4 if quick else 10) for n, s in sizes.items()}
     out = {"problem": "granular uniform flow h = 0.05 m, U = 0.5 m/s on the friction slope, "
                       "inflow ghost states (every cell moving for the whole run)",
@@ -330,13 +333,24 @@ def granular(sizes: dict, repeats: int, quick: bool, sw_loop_cpu: dict, sw_fused
                      "at every cell count",
            "cpu_time": {}, "wall_clock": {}, "cpu_time_whole_solve": {}, "steps_taken": {}, "min_final_U": {},
            "shallow_water_cpu_time": {}, "ratio_to_shallow_water_cpu_time": {}, "meets_target": {},
-           "ratio_to_fused_shallow_water_cpu_time_whole_solve": {}}
+           "ratio_to_fused_shallow_water_cpu_time_whole_solve": {},
+           "baseline": "generic_path_cpu_time: the same flow on scheme.advance (solve(case, fused=False)), "
+                       "time-loop CPU Mcups, measured alternately with cpu_time"}
+    generic = out["generic_path_cpu_time"] = {}
+    out["speedup_over_generic_path"] = {}
     for solver in SOLVERS:
         for order in (1, 2):
             key = f"{solver}_order{order}"
             for n, s in steps.items():
-                wall, cpu, loop, taken, u_min = granular_mcups(n, solver, order, s, repeats)
+                # the granular step and its baseline (the generic step), alternately, best of each
+                wall = cpu = loop = g_loop = 0.0
+                for _ in range(repeats):
+                    w, c, lp, taken, u_min = granular_mcups(n, solver, order, s, 1)
+                    wall, cpu, loop = max(wall, w), max(cpu, c), max(loop, lp)
+                    g_loop = max(g_loop, granular_mcups(n, solver, order, s, 1, fused=False)[2])
                 n = str(n)
+                generic.setdefault(key, {})[n] = round(g_loop, 3)
+                out["speedup_over_generic_path"].setdefault(key, {})[n] = round(loop / g_loop, 2) if g_loop > 0 else None
                 out["cpu_time"].setdefault(key, {})[n] = round(loop, 3)
                 out["wall_clock"].setdefault(key, {})[n] = round(wall, 3)
                 out["cpu_time_whole_solve"].setdefault(key, {})[n] = round(cpu, 3)
@@ -384,13 +398,14 @@ def table(results: dict) -> None:
     gr = results["granular"]
     sw_wall = results["shallow_water"]
     print("Mcups, CPU time of the time loop (wall clock in brackets)", file=sys.stderr)
-    print(f"{'scheme':16s} {'cells':>8s} {'granular':>20s} {'shallow water':>22s} "
+    print(f"{'scheme':16s} {'cells':>8s} {'granular':>20s} {'generic':>8s} {'shallow water':>22s} "
           f"{'ratio':>6s}  target >= 0.5", file=sys.stderr)
     for key, vals in gr["cpu_time"].items():
         for n, cpu in vals.items():
             sw = gr["shallow_water_cpu_time"][key][n]
             ratio = gr["ratio_to_shallow_water_cpu_time"][key][n]
             print(f"{key:16s} {n:>8s} {cpu:9.2f} ({gr['wall_clock'][key][n]:7.2f}) "
+                  f"{gr['generic_path_cpu_time'][key][n]:8.2f} "
                   f"{sw:10.2f} ({sw_wall[key][n]:8.2f}) {ratio:6.3f}  {'yes' if ratio >= 0.5 else 'NO'}",
                   file=sys.stderr)
 

@@ -260,7 +260,13 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
             row_new = gc.row_of(qn, p_new, h, w, regime, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
         else:
             row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
-        gc.store_row(rows_new, i, row_new)
+        stored = _load(q_new, i)
+        if stored[0] == qn[0] and stored[1] == qn[1] and stored[2] == qn[2]:
+            gc.store_row(rows_new, i, row_new)
+        else:
+            # float32 storage rounded the state: the next step reads the rounded one (the new
+            # state's speed check below stays on qn, as in scheme.advance)
+            gc.store_row(rows_new, i, gc.cell_row(stored, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton))
         if bad < 0:
             if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
                     or not admissible(qn, p_new):

@@ -44,7 +44,7 @@ _EPS = 2.220446049250313e-16
 # the guess lies this fraction of the previous bounds' spread outside them (a step moves the
 # eigenvalues of a smooth flow by far less; a guess inside the spectrum falls back to the cubic)
 GUESS_MARGIN = 1e-3
-# one step: from 1e-3 of the spread outside, the bound lies about 1e-6 of the spread outside the
+# one step: from 1e-3 of the spread outside, the bound lies a few 1e-6 of the spread outside the
 # root (Newton's error, p''/(2 p') times the guess's distance squared); the next step's guess
 # starts from it again, so the bounds do not drift
 NEWTON_STEPS = 1

@@ -163,8 +163,9 @@ def _plane_step(q, q_old, p, dt):
 
 @nb.njit(cache=True)
 def source_step(q, p, dt):
-    """First-order source step of a state q that was moving: see ``source_step_split``."""
-    return source_step_split(q, (q[0], q[1], 1.0), q, p, dt, False)
+    """First-order source step of a state q that was moving (as q itself, so the explicit step
+    weighs its own layer): see ``source_step_split``."""
+    return source_step_split(q, q, q, p, dt, False)
 
 
 @nb.njit(cache=True)
