@@ -301,6 +301,7 @@ def main() -> None:
         results["granular"] = gr
         results["granular_alpha_law_cost"] = alpha_law_cost(steps=100 if args.quick else 400, repeats=repeats + 2)
         targets["granular_within_2x_shallow_water"] = all(gr["meets_target"].values())
+        targets["granular_rusanov_order1_within_2x_shallow_water"] = gr["meets_target"]["rusanov_order1"]
         targets["granular_hllem_order1_ge_6"] = min(gr["cpu_time"]["hllem_order1"].values()) >= 6
         targets["granular_order2_ge_4"] = all(min(gr["cpu_time"][f"{s}_order2"].values()) >= 4 for s in SOLVERS)
     results["load_average_1min_at_end"] = os.getloadavg()[0]
@@ -329,26 +330,38 @@ def granular(sizes: dict, repeats: int, quick: bool, sw_loop_cpu: dict, sw_fused
                    "shallow_water_cpu_time: CPU time of the time loop (progress callback, steps 2..n), "
                    "cpu_time_whole_solve: CPU time of the whole solve call (as shallow_water_cpu_time above)",
            "steps_requested": {str(n): s for n, s in steps.items()},
-           "target": "granular cpu_time >= 0.5 x shallow_water_cpu_time of the same solver and order, "
-                     "at every cell count",
+           "target": "granular cpu_time >= 0.5 x the generic shallow-water step's time-loop CPU Mcups of the "
+                     "same solver and order, measured alternately (ratio_to_alternated_shallow_water), at every "
+                     "cell count",
            "cpu_time": {}, "wall_clock": {}, "cpu_time_whole_solve": {}, "steps_taken": {}, "min_final_U": {},
            "shallow_water_cpu_time": {}, "ratio_to_shallow_water_cpu_time": {}, "meets_target": {},
            "ratio_to_fused_shallow_water_cpu_time_whole_solve": {},
            "baseline": "generic_path_cpu_time: the same flow on scheme.advance (solve(case, fused=False)), "
-                       "time-loop CPU Mcups, measured alternately with cpu_time"}
+                       "time-loop CPU Mcups, measured alternately with cpu_time",
+           "shallow_water_generic_cpu_time_alternated": {}, "ratio_to_alternated_shallow_water": {},
+           "alternated": "shallow_water_generic_cpu_time_alternated: the shallow-water dam break on the generic "
+                         "step (same solver and order, time-loop CPU), measured alternately with the granular "
+                         "runs; ratio_to_alternated_shallow_water: granular cpu_time over it (the target's "
+                         "ratio, measured at the same moments)"}
     generic = out["generic_path_cpu_time"] = {}
     out["speedup_over_generic_path"] = {}
     for solver in SOLVERS:
         for order in (1, 2):
             key = f"{solver}_order{order}"
             for n, s in steps.items():
-                # the granular step and its baseline (the generic step), alternately, best of each
-                wall = cpu = loop = g_loop = 0.0
+                # the granular step, its baseline (the generic step) and the generic shallow-water
+                # step of the same scheme, alternately, best of each: on a shared machine the load
+                # changes between this section and the shallow-water one above
+                wall = cpu = loop = g_loop = sw_alt = 0.0
                 for _ in range(repeats):
                     w, c, lp, taken, u_min = granular_mcups(n, solver, order, s, 1)
                     wall, cpu, loop = max(wall, w), max(cpu, c), max(loop, lp)
                     g_loop = max(g_loop, granular_mcups(n, solver, order, s, 1, fused=False)[2])
+                    sw_alt = max(sw_alt, mcups(n, solver, order, steps_for(n, quick), 1, fused=False)[2])
                 n = str(n)
+                out["shallow_water_generic_cpu_time_alternated"].setdefault(key, {})[n] = round(sw_alt, 2)
+                out["ratio_to_alternated_shallow_water"].setdefault(key, {})[n] = \
+                    round(loop / sw_alt, 3) if sw_alt > 0 else 0.0
                 generic.setdefault(key, {})[n] = round(g_loop, 3)
                 out["speedup_over_generic_path"].setdefault(key, {})[n] = round(loop / g_loop, 2) if g_loop > 0 else None
                 out["cpu_time"].setdefault(key, {})[n] = round(loop, 3)
@@ -362,7 +375,7 @@ def granular(sizes: dict, repeats: int, quick: bool, sw_loop_cpu: dict, sw_fused
                 if key in sw_fused_cpu:
                     out["ratio_to_fused_shallow_water_cpu_time_whole_solve"].setdefault(key, {})[n] = \
                         round(cpu / sw_fused_cpu[key][n], 3)
-            out["meets_target"][key] = min(out["ratio_to_shallow_water_cpu_time"][key].values()) >= 0.5
+            out["meets_target"][key] = min(out["ratio_to_alternated_shallow_water"][key].values()) >= 0.5
     return out
 
 
@@ -397,13 +410,14 @@ def table(results: dict) -> None:
     """Granular against shallow water, CPU time (wall clock in brackets), on stderr."""
     gr = results["granular"]
     sw_wall = results["shallow_water"]
-    print("Mcups, CPU time of the time loop (wall clock in brackets)", file=sys.stderr)
+    print("Mcups, CPU time of the time loop (wall clock in brackets); generic: the granular model on the "
+          "generic step; shallow water: its generic step, measured alternately", file=sys.stderr)
     print(f"{'scheme':16s} {'cells':>8s} {'granular':>20s} {'generic':>8s} {'shallow water':>22s} "
           f"{'ratio':>6s}  target >= 0.5", file=sys.stderr)
     for key, vals in gr["cpu_time"].items():
         for n, cpu in vals.items():
-            sw = gr["shallow_water_cpu_time"][key][n]
-            ratio = gr["ratio_to_shallow_water_cpu_time"][key][n]
+            sw = gr["shallow_water_generic_cpu_time_alternated"][key][n]
+            ratio = gr["ratio_to_alternated_shallow_water"][key][n]
             print(f"{key:16s} {n:>8s} {cpu:9.2f} ({gr['wall_clock'][key][n]:7.2f}) "
                   f"{gr['generic_path_cpu_time'][key][n]:8.2f} "
                   f"{sw:10.2f} ({sw_wall[key][n]:8.2f}) {ratio:6.3f}  {'yes' if ratio >= 0.5 else 'NO'}",

@@ -43,8 +43,12 @@ from continuum.models.model_table import GRANULAR
 
 @nb.njit(cache=True)
 def _row(rows, i):
+    """Row i of the table (the matrix columns as 0 where the table has none: ``store_row``)."""
+    if rows.shape[1] > gc.ROW_JAC:
+        return (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4], rows[i, 5], rows[i, 6], rows[i, 7],
+                rows[i, 8], rows[i, 9], rows[i, 10], rows[i, 11], rows[i, 12], rows[i, 13], rows[i, 14])
     return (rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3], rows[i, 4], rows[i, 5], rows[i, 6], rows[i, 7],
-            rows[i, 8], rows[i, 9], rows[i, 10], rows[i, 11], rows[i, 12], rows[i, 13], rows[i, 14])
+            rows[i, 8], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @nb.njit(cache=True)

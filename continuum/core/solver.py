@@ -19,12 +19,12 @@ import numpy as np
 
 from continuum.errors import NumericalFailure
 from continuum.core.reconstruction import LIMITERS
-from continuum.core.riemann import SOLVERS
+from continuum.core.riemann import HLLEM, SOLVERS
 from continuum.core.scheme import (EVOLVING_FIELD, FIELD_FLOOR, INFLOW, INFLOW_LINEAR, N_GHOST, PERIODIC, PRECISIONS,
                                    WALL, advance, fill_ghosts, max_speed)
 from continuum.core.fused_shallow_water import CELL_ROWS, STEPPED, run_steps
 from continuum.core.granular_step import advance_granular
-from continuum.models.granular_cells import ROW_COLUMNS
+from continuum.models.granular_cells import ROW_COLUMNS, ROW_JAC
 from continuum.models.model_table import GRANULAR, SHALLOW_WATER
 
 if TYPE_CHECKING:  # the core takes a Case and returns a Solution, but needs neither module to run
@@ -201,7 +201,7 @@ def solve(case: Case, progress: Callable | None = None, fused: bool = True, cubi
     # the granular model: the step that recovers each state once (continuum.core.granular_step),
     # with its table of cell rows for q and for the new state (swapped with them)
     cached = fused and model_id == GRANULAR
-    rows = np.full((state.q.shape[0] if cached else 0, ROW_COLUMNS), np.nan)
+    rows = np.full((state.q.shape[0] if cached else 0, ROW_COLUMNS if solver_id == HLLEM else ROW_JAC), np.nan)
     rows_new = rows.copy()
     fresh = True
     fused = fused and model_id == SHALLOW_WATER and num.order == 1

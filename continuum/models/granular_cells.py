@@ -168,7 +168,9 @@ def middle_eigenvalue(j, guess, newton):
 
 @nb.njit(cache=True)
 def store_row(rows, i, r):
-    for k in range(ROW_COLUMNS):
+    """Row i of the table rows, as many columns as it has (ROW_JAC without the matrix: only HLLEM
+    reads it, and at 1e6 cells the table's memory traffic is a third of the step)."""
+    for k in range(min(rows.shape[1], ROW_COLUMNS)):
         rows[i, k] = r[k]
 
 
