@@ -7,10 +7,11 @@ PyClaw's classic Fortran solver on the same problem in the same run, so the
 ratio is measured on the same machine at the same moment. The granular model
 (model "granular") is measured in the same run, for the same solvers, orders
 and cell counts, on a flow that keeps moving through the timed steps (uniform
-flow on the friction slope, every cell moving), and set next to the
-shallow-water figure: the target is granular within a factor 2 of shallow
-water on CPU time (ratio >= 0.5). Prints JSON on stdout and a short table on
-stderr, and writes the same JSON and a plot of Mcups against cells (every scheme, shallow
+flow on the friction slope, every cell moving), alternately with its baseline
+(the generic step, ``solve(case, fused=False)``) and with the generic
+shallow-water step of the same scheme: the target is granular within a factor 2
+of that shallow water on CPU time (ratio >= 0.5). Prints JSON on stdout and a
+short table on stderr, and writes the same JSON and a plot of Mcups against cells (every scheme, shallow
 water and granular, PyClaw when present) to --out.
 
     python benchmarks/fv_throughput.py [--quick] [--cells 10000 100000 1000000] [--out out-bench]
