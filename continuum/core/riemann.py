@@ -8,7 +8,10 @@ left cell) and D+ (to the right cell) with
     D- + D+ = F(qr) - F(ql) + int_0^1 B(psi(s)) dpsi/ds ds
 
 along the straight segment psi(s) = ql + s (qr - ql), integrated with 3-point
-Gauss-Legendre, and the largest signal speed it used (for the CFL check).
+Gauss-Legendre (the granular model between states of one recovery regime: along the path
+linear in its primitive variables (eta, h, C), in closed form, ``model_table.ncp_integral``),
+and the largest signal
+speed it used (for the CFL check).
 
 Solvers: path-conservative Rusanov, the Dumbser-Toro DOT Osher solver, and the
 HLLEM solver of Dumbser and Balsara (2016), which restores the resolution of
@@ -60,10 +63,16 @@ def path_jump(model, ql, qr, p):
 @nb.njit(cache=True)
 def path_jump_fluxes(model, ql, qr, fl, fr, p):
     """``path_jump`` with the end-point fluxes already known (the scheme reuses them)."""
-    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     a0 = fr[0] - fl[0]
     a1 = fr[1] - fl[1]
     a2 = fr[2] - fl[2]
+    if model == mt.GRANULAR:
+        # within one recovery regime the granular model's path is linear in its primitive
+        # variables, where the integral has a closed form (granular.ncp_integral)
+        closed, b = mt.ncp_integral(model, ql, qr, p)
+        if closed:
+            return (a0 + b[0], a1 + b[1], a2 + b[2])
+    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     for j in range(3):
         b = mt.ncp(model, _along(ql, dq, _GL_S[j]), dq, p)
         w = _GL_W[j]
@@ -77,8 +86,12 @@ def path_jump_fluxes(model, ql, qr, fl, fr, p):
 def _rusanov(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
-    s = max(abs(sl), abs(sr))
-    j = mt.dissipation_jump(model, ql, qr, p)
+    return rusanov_of(a, max(abs(sl), abs(sr)), mt.dissipation_jump(model, ql, qr, p))
+
+
+@nb.njit(cache=True)
+def rusanov_of(a, s, j):
+    """Rusanov's (D-, D+, s) from the path jump a, the speed s and the jump its viscosity acts on."""
     dm = (0.5 * (a[0] - s * j[0]), 0.5 * (a[1] - s * j[1]), 0.5 * (a[2] - s * j[2]))
     dp = (0.5 * (a[0] + s * j[0]), 0.5 * (a[1] + s * j[1]), 0.5 * (a[2] + s * j[2]))
     return dm, dp, s
@@ -86,13 +99,20 @@ def _rusanov(model, ql, qr, fl, fr, p):
 
 @nb.njit(cache=True)
 def _osher(model, ql, qr, fl, fr, p):
-    a = path_jump_fluxes(model, ql, qr, fl, fr, p)
-    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     if mt.momentum_reverses(model, ql, qr, p):
         # along the straight path the momentum passes through zero, where a granular state is
         # a resting layer whose |A| is nearly zero: Rusanov's dissipation for this interface
         return _rusanov(model, ql, qr, fl, fr, p)
-    b = mt.bed_jump(model, ql, qr, p)
+    a = path_jump_fluxes(model, ql, qr, fl, fr, p)
+    sl, sr = mt.signal_speeds(model, ql, qr, p)
+    return osher_of(model, ql, qr, a, mt.bed_jump(model, ql, qr, p), max(abs(sl), abs(sr)), p)
+
+
+@nb.njit(cache=True)
+def osher_of(model, ql, qr, a, b, s, p):
+    """DOT Osher's (D-, D+, s) from the path jump a, the bed-step strength b and the speed s:
+    |A| integrated along the straight segment by 3-point Gauss-Legendre."""
+    dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
     m0 = m1 = m2 = 0.0
     for j in range(3):
         t = mt.abs_matrix_times(model, _along(ql, dq, _GL_S[j]), dq, b, p)
@@ -102,14 +122,20 @@ def _osher(model, ql, qr, fl, fr, p):
         m2 += w * t[2]
     dm = (0.5 * (a[0] - m0), 0.5 * (a[1] - m1), 0.5 * (a[2] - m2))
     dp = (0.5 * (a[0] + m0), 0.5 * (a[1] + m1), 0.5 * (a[2] + m2))
-    sl, sr = mt.signal_speeds(model, ql, qr, p)
-    return dm, dp, max(abs(sl), abs(sr))
+    return dm, dp, s
 
 
 @nb.njit(cache=True)
 def _hllem(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
+    return hllem_of(ql, qr, a, sl, sr, mt.intermediate_field(model, ql, qr, p))
+
+
+@nb.njit(cache=True)
+def hllem_of(ql, qr, a, sl, sr, field):
+    """HLLEM's (D-, D+, s) from the path jump a, the signal-speed bounds (sl, sr) and the
+    intermediate field (present, lambda, r, strength)."""
     smax = max(abs(sl), abs(sr))
     sl = min(sl, 0.0)
     sr = max(sr, 0.0)
@@ -118,7 +144,7 @@ def _hllem(model, ql, qr, fl, fr, p):
         half = (0.5 * a[0], 0.5 * a[1], 0.5 * a[2])
         return half, half, smax
     dq = (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
-    present, lam, r, strength = mt.intermediate_field(model, ql, qr, p)
+    present, lam, r, strength = field
     e0 = dq[0]
     e1 = dq[1]
     e2 = dq[2]

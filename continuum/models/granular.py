@@ -162,6 +162,21 @@ def alpha_and_slope(c, p):
 
 
 @nb.njit(cache=True)
+def _alphas(c, p):
+    """(alpha_of_c, alpha_and_slope) of C with one exp, to the bit: the per-cell pass
+    (``granular_cells``) needs both, and the exp is a fifth of a cell's flux."""
+    delta = p[P_ALPHA_SCALE]
+    a_f = p[P_ALPHA]
+    if delta <= 0.0:
+        return a_f, a_f, 0.0
+    x = 1.0 - c / p[P_CSTAR]
+    e = (1.0 - a_f) * math.exp(-max(x, 0.0) / delta)
+    if x < 0.0:
+        return a_f + e, 1.0, 0.0
+    return a_f + e, a_f + e, e / (delta * p[P_CSTAR])
+
+
+@nb.njit(cache=True)
 def _inv_w(w, w_eps):
     # 1/W away from an empty layer, smoothly to 0 as W -> 0 (like shallow water's dry velocity).
     if w >= w_eps:
@@ -227,10 +242,50 @@ def primitives(q, p, geometry, out):
 def flux(q, p):
     """(alpha C h U, h U, beta C h U^2); the hydrostatic g C h^2/2 is in ``ncp`` (see there)."""
     h, w, regime = _recover(q, p)
-    a = alpha_of_c(w / h, p)
-    iw = _inv_w(w, p[P_WEPS])
-    q3 = q[2]
+    return flux_of(q[2], h, _inv_w(w, p[P_WEPS]), alpha_of_c(w / h, p), p)
+
+
+@nb.njit(cache=True)
+def flux_of(q3, h, iw, a, p):
+    """``flux`` from the recovered depth h, 1/W (``_inv_w``) and alpha(C)."""
     return (q3, h * q3 * iw / a, p[P_BETA] * q3 * q3 * iw / (a * a))
+
+
+@nb.njit(cache=True)
+def ncp_integral_of(hl, wl, eta_l, hr, wr, eta_r, g):
+    """The momentum's non-conservative product integrated from the left state to the right one
+    along the path linear in the primitive variables (eta, h, C) (the C's from W = C h).
+
+    The integrand g (W d eta + (h^2/2) dC) (``ncp``) is then a polynomial of degree 2 in the
+    path parameter, and its integral is exact in closed form:
+
+        g [d eta (2 W_l + 2 W_r + C_l h_r + C_r h_l) / 6 + dC (h_l^2 + h_l h_r + h_r^2) / 6].
+
+    Used between two states in the same recovery regime (``ncp_integral``): there the path is
+    the straight segment in Q where h is constant along it (regimes REST, CAPPED), and elsewhere
+    (FREE, FLOOR, BASE: h or C not linear in Q) a smooth path whose integral differs from the
+    segment's by O(|dQ|^3), so the scheme's order is kept; a uniform flow (equal h and C) gets
+    g W d eta exactly, as before. It replaced 3-point Gauss-Legendre along the segment, which
+    costs three depth recoveries per interface (docs/continuum-core.md, "Speed")."""
+    cl = wl / hl
+    cr = wr / hr
+    return g * ((eta_r - eta_l) * (2.0 * wl + 2.0 * wr + cl * hr + cr * hl)
+                + (cr - cl) * (hl * hl + hl * hr + hr * hr)) / 6.0
+
+
+@nb.njit(cache=True)
+def ncp_integral(ql, qr, p):
+    """(closed, (0, 0, ``ncp_integral_of``)) of the interface (ql, qr) on the parameters p:
+    closed is False where the two states' recovery regimes differ (a column flowing down to the
+    rigid base next to a resting layer, a layer starting or stopping): there the path matters at
+    O(1) (h jumps by orders of magnitude while C stays near C*), and it stays the straight
+    segment in Q with the Riemann solvers' Gauss rule, on which the model was verified (the
+    primitive path there made the dam break's L1 error 25 % larger at 200 to 400 cells)."""
+    hl, wl, rl = _recover(ql, p)
+    hr, wr, rr = _recover(qr, p)
+    if rl != rr:
+        return False, (0.0, 0.0, 0.0)
+    return True, (0.0, 0.0, ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
 
 
 @nb.njit(cache=True)
@@ -375,11 +430,18 @@ def face_admissible(qf, q0, p):
     if u0 < CREEP_SPEED:
         return False
     hf, wf, rf = _recover(qf, p)
+    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / alpha_of_c(wf / hf, p)
+    return face_speed_admissible(hf, uf, h0, r0, u0, p)
+
+
+@nb.njit(cache=True)
+def face_speed_admissible(hf, uf, h0, r0, u0, p):
+    """The last part of ``face_admissible`` (past admissible(qf), Q3 != 0 and the creep test),
+    from the face's depth and speed and the cell's depth, regime and speed."""
     if p[P_EROSION_SPEED] > 0.0 and r0 == BASE and abs(hf - h0) > 0.5 * h0:
         # under the erosion law a layer down to its static bed takes its depth from the face's
         # surface: a sheet a few grains thick on a slope (the face's eta moves by more than the
         # sheet is deep) would get faces of very different depths at one momentum, and such
         # sheets kept creeping at 0.2 m/s on slopes below the friction at second order
         return False
-    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / alpha_of_c(wf / hf, p)
     return uf <= 2.0 * u0 + math.sqrt(p[P_G] * max(h0, hf))

@@ -29,14 +29,19 @@ def _jac(q, p):
     The shape factor alpha(C) of the fluxes h U = Q3 / (alpha C) and beta C h U^2 =
     beta Q3^2 / (alpha^2 W) varies with C = W / h: its gradient enters through
     grad(1/alpha) = -alpha'(C) / alpha^2 grad C, grad C = (h grad W - W grad h) / h^2."""
-    g = p[P_G]
     h, w, regime = _recover(q, p)
+    alpha, slope = alpha_and_slope(w / h, p)
+    return jac_of(q, p, h, w, regime, _inv_w(w, p[P_WEPS]), alpha, slope)
+
+
+@nb.njit(cache=True)
+def jac_of(q, p, h, w, regime, iw, alpha, slope):
+    """``_jac`` from the recovered (h, W, regime), 1/W and (alpha, d alpha/dC) of the state."""
+    g = p[P_G]
     q3 = q[2]
     dh0, dh1, dh2 = _grad_h(q, p, h, regime)
     dw0, dw1, dw2 = _grad_w(q, p, h, w, regime)
-    iw = _inv_w(w, p[P_WEPS])
     diw = _dinv_w(w, p[P_WEPS])
-    alpha, slope = alpha_and_slope(w / h, p)
     ia = 1.0 / alpha
     # grad(1/alpha) = -alpha' ia^2 (h grad W - W grad h) / h^2
     k = -slope * ia * ia / (h * h)
@@ -76,11 +81,24 @@ def _cubic_roots(j):
     a +- ib: then (l0, l1, l2) = (a - |b|, real root, a + |b|) sorted, a bound on
     the wave speeds for the CFL condition and the signal speeds.
     """
+    tr, m2, det = char_poly(j)
+    return roots_of(tr, m2, det)
+
+
+@nb.njit(cache=True)
+def char_poly(j):
+    """(tr, m2, det) of the 3x3 matrix j: det(lambda I - A) = lambda^3 - tr lambda^2 + m2 lambda - det."""
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = j
     tr = a00 + a11 + a22
     m2 = a00 * a11 - a01 * a10 + a00 * a22 - a02 * a20 + a11 * a22 - a12 * a21
     det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
            + a02 * (a10 * a21 - a11 * a20))
+    return tr, m2, det
+
+
+@nb.njit(cache=True)
+def roots_of(tr, m2, det):
+    """``_cubic_roots`` of the characteristic polynomial (tr, m2, det)."""
     # det(lambda I - A) = lambda^3 - tr lambda^2 + m2 lambda - det; lambda = t + tr/3 gives
     # the depressed cubic t^3 + P t + Q = 0
     s = tr / 3.0
@@ -271,6 +289,12 @@ def bed_jump(ql, qr, p):
     """
     hl, wl, rl = _recover(ql, p)
     hr, wr, rr = _recover(qr, p)
+    return bed_jump_of(ql, qr, hl, hr)
+
+
+@nb.njit(cache=True)
+def bed_jump_of(ql, qr, hl, hr):
+    """``bed_jump`` from the two states' recovered depths."""
     d_eta = qr[1] - ql[1]
     return d_eta - _minmod(d_eta, hr - hl)
 
@@ -281,8 +305,9 @@ def intermediate_field(ql, qr, p):
 
     At rest (both states without momentum) it is the bed step: r = (C*, 1, 0), lambda = 0,
     the strength from ``bed_jump``, so a resting deposit of any shape gets no diffusion. In
-    moving flow it is the middle eigenpair of A at the mean state (r, and the left
-    eigenvector l with l . r = 1, strength l . dq); (C*, 1, 0) is not an eigenvector there,
+    moving flow it is the middle eigenpair (r, and the left
+    eigenvector l with l . r = 1, strength l . dq) of the mean of the two states' matrices
+    (``mean_jac``); (C*, 1, 0) is not an eigenvector there,
     and anti-diffusion along it let round-off grow in a uniform flow (to 14 % in 3 s). Where
     the eigenvalues are complex, or the eigenpair is ill-conditioned (|l| |r| > 1e4), the
     field is dropped (HLL). A uniform flow is kept either way: identical jumps at every
@@ -290,11 +315,28 @@ def intermediate_field(ql, qr, p):
     """
     if ql[2] == 0.0 and qr[2] == 0.0:
         return True, 0.0, (p[P_CSTAR], 1.0, 0.0), bed_jump(ql, qr, p)
-    qm = (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
-    j = _jac(qm, p)
+    j = mean_jac(_jac(ql, p), _jac(qr, p))
     real, l0, l1, l2 = _cubic_roots(j)
     if not real:
         return False, 0.0, (0.0, 0.0, 0.0), 0.0
+    return middle_field(ql, qr, j, l1)
+
+
+@nb.njit(cache=True)
+def mean_jac(ja, jb):
+    """The mean of two states' matrices A, whose middle eigenpair HLLEM resolves. (It was the
+    matrix of the mean state: that costs a third depth recovery and Jacobian per interface, while
+    the two states' own are the cells' (``granular_cells`` rows); both are consistent averages,
+    equal for equal states, and differ by O(dq^2).)"""
+    return (0.5 * (ja[0] + jb[0]), 0.5 * (ja[1] + jb[1]), 0.5 * (ja[2] + jb[2]),
+            0.5 * (ja[3] + jb[3]), 0.5 * (ja[4] + jb[4]), 0.5 * (ja[5] + jb[5]),
+            0.5 * (ja[6] + jb[6]), 0.5 * (ja[7] + jb[7]), 0.5 * (ja[8] + jb[8]))
+
+
+@nb.njit(cache=True)
+def middle_field(ql, qr, j, l1):
+    """``intermediate_field`` in moving flow, from the interface's matrix j and its middle
+    eigenvalue l1."""
     r = _eigvec(j, l1)
     jt = (j[0], j[3], j[6], j[1], j[4], j[7], j[2], j[5], j[8])
     lv = _eigvec(jt, l1)
@@ -318,10 +360,20 @@ def dissipation_jump(ql, qr, p):
     in each cell. Leaving the bed-step part out in moving flow too let round-off grow in a
     uniform flow (to 27 % in 3 s): (C*, 1, 0) is not a characteristic direction there.
     """
+    if ql[2] == 0.0 and qr[2] == 0.0:
+        hl, wl, rl = _recover(ql, p)
+        hr, wr, rr = _recover(qr, p)
+        return dissipation_jump_of(ql, qr, hl, hr, p)
+    return (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
+
+
+@nb.njit(cache=True)
+def dissipation_jump_of(ql, qr, hl, hr, p):
+    """``dissipation_jump`` from the two states' recovered depths."""
     d0 = qr[0] - ql[0]
     d1 = qr[1] - ql[1]
     d2 = qr[2] - ql[2]
     if ql[2] == 0.0 and qr[2] == 0.0:
-        b = bed_jump(ql, qr, p)
+        b = bed_jump_of(ql, qr, hl, hr)
         return (d0 - p[P_CSTAR] * b, d1 - b, d2)
     return (d0, d1, d2)
