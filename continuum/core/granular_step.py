@@ -95,7 +95,11 @@ def _intermediate_field(ql, qr, rl, rr, p, newton):
     eigenvalue by Newton from the one their bounds imply (tr - lo - hi) where ``newton``."""
     if ql[2] == 0.0 and qr[2] == 0.0:
         return True, 0.0, (p[P_CSTAR], 1.0, 0.0), gw.bed_jump_of(ql, qr, rl[gc.ROW_H], rr[gc.ROW_H])
-    j = gw.mean_jac(gc.row_matrix(rl), gc.row_matrix(rr))
+    if rl[gc.ROW_REGIME] == rr[gc.ROW_REGIME]:
+        j = gw.mean_jac(gc.row_matrix(rl), gc.row_matrix(rr))
+    else:
+        # across a regime change the mean state's matrix (granular_waves.mean_jac says why)
+        j = gw._jac(gw.mean_state(ql, qr), p)
     guess = j[4] + j[8] - 0.5 * (rl[gc.ROW_LO] + rr[gc.ROW_LO] + rl[gc.ROW_HI] + rr[gc.ROW_HI])
     real, l1 = gc.middle_eigenvalue(j, guess, newton)
     if not real:

@@ -307,7 +307,8 @@ def intermediate_field(ql, qr, p):
     the strength from ``bed_jump``, so a resting deposit of any shape gets no diffusion. In
     moving flow it is the middle eigenpair (r, and the left
     eigenvector l with l . r = 1, strength l . dq) of the mean of the two states' matrices
-    (``mean_jac``); (C*, 1, 0) is not an eigenvector there,
+    (``mean_jac``) where they share a recovery regime, else of the mean state's matrix;
+    (C*, 1, 0) is not an eigenvector there,
     and anti-diffusion along it let round-off grow in a uniform flow (to 14 % in 3 s). Where
     the eigenvalues are complex, or the eigenpair is ill-conditioned (|l| |r| > 1e4), the
     field is dropped (HLL). A uniform flow is kept either way: identical jumps at every
@@ -315,7 +316,15 @@ def intermediate_field(ql, qr, p):
     """
     if ql[2] == 0.0 and qr[2] == 0.0:
         return True, 0.0, (p[P_CSTAR], 1.0, 0.0), bed_jump(ql, qr, p)
-    j = mean_jac(_jac(ql, p), _jac(qr, p))
+    hl, wl, rl = _recover(ql, p)
+    hr, wr, rr = _recover(qr, p)
+    if rl == rr:
+        al, sl = alpha_and_slope(wl / hl, p)
+        ar, sr = alpha_and_slope(wr / hr, p)
+        j = mean_jac(jac_of(ql, p, hl, wl, rl, _inv_w(wl, p[P_WEPS]), al, sl),
+                     jac_of(qr, p, hr, wr, rr, _inv_w(wr, p[P_WEPS]), ar, sr))
+    else:
+        j = _jac(mean_state(ql, qr), p)
     real, l0, l1, l2 = _cubic_roots(j)
     if not real:
         return False, 0.0, (0.0, 0.0, 0.0), 0.0
@@ -323,11 +332,20 @@ def intermediate_field(ql, qr, p):
 
 
 @nb.njit(cache=True)
+def mean_state(ql, qr):
+    return (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
+
+
+@nb.njit(cache=True)
 def mean_jac(ja, jb):
-    """The mean of two states' matrices A, whose middle eigenpair HLLEM resolves. (It was the
-    matrix of the mean state: that costs a third depth recovery and Jacobian per interface, while
-    the two states' own are the cells' (``granular_cells`` rows); both are consistent averages,
-    equal for equal states, and differ by O(dq^2).)"""
+    """The mean of two states' matrices A, whose middle eigenpair HLLEM resolves between states
+    of one recovery regime. (The matrix of the mean state costs a third depth recovery and
+    Jacobian per interface, while the two states' own are the cells' (``granular_cells`` rows);
+    both are consistent averages, equal for equal states, and differ by O(dq^2) within a
+    regime. Across a regime change (a deep layer next to a resting one, at every static-bed
+    step of an eroding flow) they differ at O(1), and the mean of the two matrices made the
+    erodible dam break hinge on rest_dilation (+11 to +19 % in its eroded depth, a doubled
+    peak speed): there the mean state's matrix is used, as before.)"""
     return (0.5 * (ja[0] + jb[0]), 0.5 * (ja[1] + jb[1]), 0.5 * (ja[2] + jb[2]),
             0.5 * (ja[3] + jb[3]), 0.5 * (ja[4] + jb[4]), 0.5 * (ja[5] + jb[5]),
             0.5 * (ja[6] + jb[6]), 0.5 * (ja[7] + jb[7]), 0.5 * (ja[8] + jb[8]))
