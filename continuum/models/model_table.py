@@ -32,7 +32,7 @@ from __future__ import annotations
 import numba as nb
 
 from continuum.models import granular as gr
-from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
+from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry  # noqa: F401  (with_geometry: re-exported, the core calls mt.with_geometry)
 
 from continuum.models import granular_waves as gw
 

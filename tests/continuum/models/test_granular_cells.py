@@ -3,7 +3,6 @@ integral of continuum.models.granular) against independent answers: eigenvalue b
 numpy's eigenvalues of the same matrix, the path integral against a fine numerical quadrature of
 the model's pointwise non-conservative product, the explicit friction against its no-reversal
 property."""
-import math
 
 import numpy as np
 import pytest
