@@ -208,8 +208,8 @@ def test_dam_break_deposit_lies_between_the_stop_and_start_angles():
     """cases/granular_dam_break_hysteresis.toml (phi 20, phi_start 25 deg, deposition rate) at
     150 cells, order 1: the friction is sin(angle), so a surface holds at rest up to
     tan(slope) = sin 25 deg (22.9 deg) and decelerates below tan(slope) = sin 20 deg (18.9 deg);
-    the collapse comes to rest with its deposit between the two (measured: 20.5 +- 0.14 deg, at
-    rest from 2.25 s); without the deposition rate it overshoots below the stop angle (17.7 deg)."""
+    the collapse comes to rest with its deposit between the two (measured: 20.4 +- 0.11 deg, at
+    rest from 2.85 s); without the deposition rate it overshoots below the stop angle."""
     from continuum.cases.deposit import deposit_summary
 
     d = tomllib.loads((ROOT / "cases" / "granular_dam_break_hysteresis.toml").read_text())
