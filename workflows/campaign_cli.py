@@ -1,4 +1,4 @@
-"""``granflow campaign run``, ``granflow calibrate``, ``granflow report``."""
+"""``granflow campaign run | ship | status | stop-law``, ``granflow calibrate``, ``granflow report``."""
 from __future__ import annotations
 
 import sys
@@ -40,6 +40,15 @@ def register(subparsers) -> None:
     status.add_argument("folder", type=Path, metavar="DIR", help="campaign folder")
     status.add_argument("--workers", type=int, default=1, help="workers assumed for the time-left estimate")
     status.set_defaults(handler=_status)
+
+    stop = group.add_parser(
+        "stop-law", help="fit the stop law of thin layers to a slope scan (campaigns/stop-law.toml)",
+        description="Bracket theta_stop(h) at each depth of DIR's finished jobs (arrested below, flowing above), "
+                    "fit tan(theta_stop) = mu_1 + (mu_2 - mu_1) L / (L + h) and print the continuum case "
+                    "parameters phi, phi_start and stop_depth with intervals; writes DIR/stop_law.json.")
+    stop.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
+    stop.add_argument("-o", "--output", type=Path, help="output file (default DIR/stop_law.json)")
+    stop.set_defaults(handler=_stop_law)
 
     cal = subparsers.add_parser(
         "calibrate", help="fit the closure relations to a campaign's coefficients; writes closure.json",
@@ -100,6 +109,31 @@ def _ship(args) -> int:
           f"{len(summary['pending'])} not finished yet")
     if summary["over_size_limit"]:
         print("warning: the data folder is over 30 MB", file=sys.stderr)
+    return 0
+
+
+def _stop_law(args) -> int:
+    import json
+
+    from granflow_io import write_text
+    from workflows.results import read_results
+    from workflows.stop_law import stop_law_from_results
+
+    fit = stop_law_from_results(read_results(args.campaign_dir))
+    out = args.output or args.campaign_dir / "stop_law.json"
+    write_text(out, json.dumps(fit, indent=2))
+    m = fit["model_parameters"]
+    level = round(100 * fit["level"])
+    for key, unit in (("phi_deg", "deg"), ("phi_start_deg", "deg"), ("stop_depth_d", "d")):
+        v = m[key]
+        if v.get("value") is None:
+            print(f"{key}: not fitted ({v['reason']})")
+            continue
+        a, b = v["interval"]
+        print(f"{key}: {v['value']:.3f} {unit} ({level} % interval [{a:.3f}, {b:.3f}], "
+              f"{fit['dof']} degrees of freedom)")
+    print(f"{len(fit['depth_d'])} bracketed depths, {fit['undecided_runs']} undecided run(s), "
+          f"reduced chi^2 {fit['reduced_chi2']:.2f}; wrote {out}")
     return 0
 
 

@@ -295,6 +295,12 @@ def analyse(fm: FieldMap, co: Coefficients, spec: RheologySpec = RheologySpec())
                        dem_stress({k: fm.blocks[k][b] for k in fm.blocks if k.startswith("P_")}, cols), rho)
               for b in range(nb)]
     m = prof["mask"]
+    if not m.any():
+        # a layer a few grains deep can leave no bin between the excluded base and surface bands
+        # that holds flowing material below C*: there is no profile to report, not an empty one
+        return {"available": False, "reason": f"no bin between {(z_lo - zb) / d:.2g} d and {(z_hi - zb) / d:.2g} d "
+                                              f"above the bed holds flowing material (0 < c < {spec.c_star:g}; "
+                                              f"the layer is {(zs - zb) / d:.2g} d deep)"}
     out = {"available": True, "centre_columns": [cols.start, cols.stop], "z_range": [z_lo, z_hi],
            "c_star_for_g0": spec.c_star, "restitution": geo.restitution, "stress_source": prof["stress_source"],
            "stress_note": ("f_o from the DEM stress tensor (kinetic + contact)" if prof["stress_source"] == "dem"

@@ -143,3 +143,20 @@ def test_wall_ratios_do_not_depend_on_the_bin_width(tiny_run):
         assert move < max(got[0.5][k][1], got[2.0][k][1]), (k, got)
         for w in (0.5, 2.0):
             assert abs(got[w][k][0] - got[1.0][k][0]) < got[1.0][k][1], (k, w, got)
+
+
+def test_rheology_without_a_usable_bin_says_so(tiny_run):
+    # a layer a few grains deep (the stop-law campaign's 3 d layers) can leave no bin between the
+    # excluded base and surface bands: the f_o profiles are then unavailable with a reason, not
+    # empty arrays (whose figure crashed the job's analysis)
+    from dem.analysis.measures import measure
+    from dem.analysis.rheology import RheologySpec, analyse
+
+    fm = coarse_grain(ParticleFrames.open(tiny_run / "particles.h5"), BinSpec(n_blocks=4))
+    co = measure(fm)
+    d = fm.geometry.diameter
+    depth = float(np.mean(np.asarray(co.profiles["z_surface"], float) - np.asarray(co.profiles["z_bed"], float))) / d
+    band = 0.5 * depth - 0.01          # leaves a range 0.02 d wide, narrower than a bin
+    rh = analyse(fm, co, RheologySpec(centre_fraction=1.0, exclude_base=band, exclude_surface=band))
+    assert rh["available"] is False
+    assert rh["reason"].startswith("no bin between")
