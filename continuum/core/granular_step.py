@@ -35,9 +35,9 @@ from continuum.models import granular_erosion as ge
 from continuum.models import granular_friction as gf
 from continuum.models import granular_waves as gw
 from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
-from continuum.models.granular import (CREEP_SPEED, P_CSTAR, P_G, P_WEPS, _inv_w, _recover, admissible, alpha_of_c,
+from continuum.models.granular import (CREEP_SPEED, P_CSTAR, P_G, P_WEPS, _inv_w, admissible, alpha_of_c,
                                        face_speed_admissible, flux_of, from_reconstruction, ncp_integral_of,
-                                       to_reconstruction)
+                                       recover_near, to_reconstruction)
 from continuum.models.model_table import GRANULAR
 
 
@@ -115,9 +115,10 @@ def fill_rows(q, rows, p, geometry, first, last):
 
 
 @nb.njit(cache=True)
-def _face_state(qf, p):
-    """(h, W, regime, 1/W, alpha, |U|) of a reconstructed face state, recovered once."""
-    h, w, regime = _recover(qf, p)
+def _face_state(qf, p, h_near):
+    """(h, W, regime, 1/W, alpha, |U|) of a reconstructed face state, recovered once (from the
+    depth h_near, ``granular.recover_near``)."""
+    h, w, regime = recover_near(qf, p, h_near)
     iw = _inv_w(w, p[P_WEPS])
     a = alpha_of_c(w / h, p)
     return h, w, regime, iw, a, abs(qf[2]) * iw / a
@@ -140,8 +141,10 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
     qr = from_reconstruction((w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
     if not (admissible(ql, p) and admissible(qr, p)):
         return q0, q0, r0, r0
-    hl, wl, regime_l, iwl, al, ul = _face_state(ql, p)
-    hr, wr, regime_r, iwr, ar, ur = _face_state(qr, p)
+    # the faces' depths by Halley's iteration from the cell's (where ``newton``)
+    h_near = h0 if newton else 0.0
+    hl, wl, regime_l, iwl, al, ul = _face_state(ql, p, h_near)
+    hr, wr, regime_r, iwr, ar, ur = _face_state(qr, p, h_near)
     if not (face_speed_admissible(hl, ul, h0, regime0, u0, p) and face_speed_admissible(hr, ur, h0, regime0, u0, p)):
         return q0, q0, r0, r0
     # Hancock predictor: both faces move by the cell's own jump over dt/2, with the friction
@@ -158,8 +161,8 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
                                    p, half_dt)
     if not (admissible(ql, p) and admissible(qr, p)):
         return q0, q0, r0, r0
-    rl = gc.cell_row(ql, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
-    rr = gc.cell_row(qr, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+    rl = gc.cell_row(ql, p, r0[gc.ROW_LO], r0[gc.ROW_HI], hl if newton else 0.0, newton)
+    rr = gc.cell_row(qr, p, r0[gc.ROW_LO], r0[gc.ROW_HI], hr if newton else 0.0, newton)
     if not (face_speed_admissible(rl[gc.ROW_H], rl[gc.ROW_SPEED], h0, regime0, u0, p)
             and face_speed_admissible(rr[gc.ROW_H], rr[gc.ROW_SPEED], h0, regime0, u0, p)):
         return q0, q0, r0, r0
@@ -254,8 +257,17 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
         # the friction weighs the layer of the cell's row (its W and regime before the step) and
         # hands back the new state's recovery where it made it
+        # (and its depth: the recoveries' Halley steps start there where ``newton``); at second
+        # order the layer at t + dt/2 is the mean of the predicted faces' rows where ``newton``
+        # (the generic step recovers their mean state: the two differ by O(dx^2) where the flow is
+        # smooth, and are the same where the cell is not reconstructed)
+        h_near = r0[gc.ROW_H] if newton else 0.0
+        layer_half = (-1.0, -1.0, -1)
+        if second and newton:
+            layer_half = (0.5 * (rl_i[gc.ROW_H] + rr_i[gc.ROW_H]), 0.5 * (rl_i[gc.ROW_W] + rr_i[gc.ROW_W]),
+                          int(rl_i[gc.ROW_REGIME]) if rl_i[gc.ROW_REGIME] == rr_i[gc.ROW_REGIME] else -1)
         qn, lost, known, h, w, regime = gf.source_step_known(qn, q0, r0[gc.ROW_W], int(r0[gc.ROW_REGIME]),
-                                                             q_half, p_i, dt, second)
+                                                             h_near, q_half, layer_half, p_i, dt, second)
         removed += lost * p_i[P_WIDTH]
         p_new = p_i
         if evolving:
@@ -270,14 +282,14 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         if known:
             row_new = gc.row_of(qn, p_new, h, w, regime, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
         else:
-            row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+            row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], h_near, newton)
         stored = _load(q_new, i)
         if stored[0] == qn[0] and stored[1] == qn[1] and stored[2] == qn[2]:
             gc.store_row(rows_new, i, row_new)
         else:
             # float32 storage rounded the state: the next step reads the rounded one (the new
             # state's speed check below stays on qn, as in scheme.advance)
-            gc.store_row(rows_new, i, gc.cell_row(stored, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton))
+            gc.store_row(rows_new, i, gc.cell_row(stored, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], h_near, newton))
         if bad < 0:
             if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
                     or not admissible(qn, p_new):

@@ -112,6 +112,13 @@ def _recover(q, p):
     closure asks for more than the erodible column holds (eta - z_rigid), the whole
     column flows: h = eta - z_rigid and C = C* - M/h (regime BASE).
     """
+    return recover_near(q, p, 0.0)
+
+
+@nb.njit(cache=True)
+def recover_near(q, p, h_near):
+    """``_recover`` with the closure depth by Halley's iteration from a depth h_near > 0 known to
+    be close (the cell's depth before the step, ``closure_depth``); h_near = 0: the power."""
     cs = p[P_CSTAR]
     h_r = p[P_HREST]
     h_cap, cap_regime = _depth_cap(q, p)
@@ -121,12 +128,15 @@ def _recover(q, p):
     k = p[P_KAPPA] * abs(q[2])
     regime = REST
     h = h_r
-    if k > me * h_r * math.sqrt(h_r) and h_cap > h_r:
-        if k >= me * h_cap * math.sqrt(h_cap):
+    # the regime from the closure depth itself (it grows with K / M_e): the same tests as
+    # K > M_e h^1.5 at h_r and h_cap up to rounding, without their two square roots
+    if k > 0.0 and h_cap > h_r:
+        h_closure = closure_depth(k, me, h_near)
+        if h_closure >= h_cap:
             h = h_cap
             regime = cap_regime
-        else:
-            h = (k / me) ** (2.0 / 3.0)
+        elif h_closure > h_r:
+            h = h_closure
             regime = FREE if m >= m_r else FLOOR
     w = cs * h - max(m, 0.0)
     if w < 0.0:
@@ -134,16 +144,51 @@ def _recover(q, p):
     return h, w, regime
 
 
+# Halley's iteration is used from a guess whose cube is within this fraction of the root's (the
+# guess then within 1 % of the root: two steps take it to rounding, 1e-17 before rounding), and
+# one step where within ONE_STEP (3e-6 of the cube, 1e-6 of the root: the step's error is about
+# the cube of that)
+HALLEY_RANGE = 0.03
+ONE_STEP = 3e-6
+
+
+@nb.njit(cache=True)
+def closure_depth(k, me, h_near):
+    """(K / M_e)^(2/3), the root of M_e^2 h^3 = K^2 (K > 0, M_e > 0): Halley's iteration from
+    h_near where that is close (``HALLEY_RANGE``), else the power (a call of 35 to 40 ns under
+    load; h_near = 0: always the power). The steps are in correction form,
+    h - h (M_e^2 h^3 - K^2) / (2 M_e^2 h^3 + K^2), each one division and none for K / M_e, so
+    that the chain of dependent operations in a cell's row is short; the last step's rounding
+    is that of a small correction, and the result is within about an ulp of the exact root
+    (the power, whose exponent 2/3 is itself rounded, up to 10 ulp off at 1e-12 m:
+    tests/continuum/models/test_granular_cells.py)."""
+    if h_near > 0.0:
+        kk = k * k
+        mm = me * me
+        h3 = h_near * h_near * h_near
+        d = mm * h3 - kk
+        if abs(d) < HALLEY_RANGE * kk:
+            h = h_near - h_near * d / (2.0 * mm * h3 + kk)
+            if abs(d) > ONE_STEP * kk:
+                h3 = h * h * h
+                h = h - h * (mm * h3 - kk) / (2.0 * mm * h3 + kk)
+            return h
+    return (k / me) ** (2.0 / 3.0)
+
+
 @nb.njit(cache=True)
 def alpha_of_c(c, p):
     """Shape factor alpha(C) = a_f + (1 - a_f) exp(-(1 - C/C*)/delta): 1 in compact material
-    (uniform c over the depth), the flowing value a_f in dilute flow; constant a_f if delta = 0."""
+    (uniform c over the depth), the flowing value a_f in dilute flow; constant a_f if delta = 0.
+    The exponent is written (C - C*) / (C* delta), one division (C* delta is the same in every
+    cell) where -(1 - C/C*)/delta takes two in a row; the three alpha kernels share the form, so
+    they agree to the bit."""
     delta = p[P_ALPHA_SCALE]
     a_f = p[P_ALPHA]
     if delta <= 0.0:
         return a_f
-    x = 1.0 - c / p[P_CSTAR]
-    return a_f + (1.0 - a_f) * math.exp(-max(x, 0.0) / delta)
+    cs = p[P_CSTAR]
+    return a_f + (1.0 - a_f) * math.exp(min(c - cs, 0.0) / (cs * delta))
 
 
 @nb.njit(cache=True)
@@ -154,11 +199,12 @@ def alpha_and_slope(c, p):
     a_f = p[P_ALPHA]
     if delta <= 0.0:
         return a_f, 0.0
-    x = 1.0 - c / p[P_CSTAR]
-    if x < 0.0:
+    cs = p[P_CSTAR]
+    if c > cs:
         return 1.0, 0.0
-    e = (1.0 - a_f) * math.exp(-x / delta)
-    return a_f + e, e / (delta * p[P_CSTAR])
+    scale = cs * delta
+    e = (1.0 - a_f) * math.exp(min(c - cs, 0.0) / scale)
+    return a_f + e, e / scale
 
 
 @nb.njit(cache=True)
@@ -169,11 +215,12 @@ def _alphas(c, p):
     a_f = p[P_ALPHA]
     if delta <= 0.0:
         return a_f, a_f, 0.0
-    x = 1.0 - c / p[P_CSTAR]
-    e = (1.0 - a_f) * math.exp(-max(x, 0.0) / delta)
-    if x < 0.0:
+    cs = p[P_CSTAR]
+    scale = cs * delta
+    e = (1.0 - a_f) * math.exp(min(c - cs, 0.0) / scale)
+    if c > cs:
         return a_f + e, 1.0, 0.0
-    return a_f + e, a_f + e, e / (delta * p[P_CSTAR])
+    return a_f + e, a_f + e, e / scale
 
 
 @nb.njit(cache=True)

@@ -26,7 +26,7 @@ import math
 
 import numba as nb
 
-from continuum.models.granular import P_WEPS, _alphas, _inv_w, _recover, flux_of
+from continuum.models.granular import P_WEPS, _alphas, _inv_w, flux_of, recover_near
 from continuum.models.granular_waves import char_poly, jac_of, roots_of
 
 # columns of a cell table (rows: cells, ghosts included)
@@ -41,6 +41,7 @@ ROW_JAC = 9        # the matrix A's rows 2 and 3 (a10, a11, a12, a20, a21, a22; 
 ROW_COLUMNS = 15
 
 _EPS = 2.220446049250313e-16
+_THIRD = 1.0 / 3.0
 # the guess lies this fraction of the previous bounds' spread outside them (a step moves the
 # eigenvalues of a smooth flow by far less; a guess inside the spectrum falls back to the cubic)
 GUESS_MARGIN = 1e-3
@@ -65,8 +66,10 @@ def _poly(x, tr, m2, det):
 def _all_real(tr, m2, det):
     """The three roots are real with a margin the cubic's own test (disc >= -1e-10 scale^2) cannot
     contradict."""
-    pp = m2 - tr * tr / 3.0
-    qq = -2.0 * tr * tr * tr / 27.0 + tr * m2 / 3.0 - det
+    # (thirds as products: a division is a long link in the row's chain of dependent operations,
+    # and the test's margin dwarfs the rounding)
+    pp = m2 - tr * tr * _THIRD
+    qq = -2.0 * tr * tr * tr * (_THIRD * _THIRD * _THIRD) + tr * m2 * _THIRD - det
     disc = -(4.0 * pp * pp * pp + 27.0 * qq * qq)
     # the cubic's scale^2 = max(|P|^1.5, |Q|)^2, without the power (a fifth of this kernel)
     return disc > 1e-8 * max(abs(pp * pp * pp), qq * qq, 1e-300)
@@ -76,7 +79,7 @@ def _all_real(tr, m2, det):
 def _newton_side(x, tr, m2, det, side):
     """(ok, bound) from the guess x: side = 1 bounds the largest root from above, -1 the smallest
     from below (module docstring); ok is False where x is not provably outside the spectrum."""
-    if side * (x - tr / 3.0) <= 0.0:
+    if side * (x - tr * _THIRD) <= 0.0:       # (an ulp off the inflection: p' < 0 there, refused)
         return False, x
     for k in range(NEWTON_STEPS):
         pv, dv, ep, ed = _poly(x, tr, m2, det)
@@ -116,11 +119,13 @@ def bounds(tr, m2, det, lo_prev, hi_prev, newton):
 
 
 @nb.njit(cache=True)
-def cell_row(q, p, lo_prev, hi_prev, newton):
+def cell_row(q, p, lo_prev, hi_prev, h_near, newton):
     """(h, W, regime, F0, F1, F2, eigenvalue lower bound, upper bound, |U|, A's rows 2 and 3) of
     the state q, the quantities the step uses, each to the bit as the model's own kernels compute
-    it (``flux``, ``signal_speeds``, ``face_admissible``, ``_jac``) where ``newton`` is False."""
-    h, w, regime = _recover(q, p)
+    it (``flux``, ``signal_speeds``, ``face_admissible``, ``_jac``) where ``newton`` is False
+    (h_near then 0). h_near > 0: a depth close to q's, the start of the closure depth's Halley
+    steps (``granular.recover_near``)."""
+    h, w, regime = recover_near(q, p, h_near)
     return row_of(q, p, h, w, regime, lo_prev, hi_prev, newton)
 
 
@@ -177,5 +182,5 @@ def store_row(rows, i, r):
 @nb.njit(cache=True)
 def fresh_row(q, p):
     """``cell_row`` with the cubic's bounds (no previous row to start from)."""
-    return cell_row(q, p, 0.0, 0.0, False)
+    return cell_row(q, p, 0.0, 0.0, 0.0, False)
 

@@ -22,6 +22,7 @@ from continuum.models.granular import (
     P_WEPS,
     _depth_cap,
     _recover,
+    recover_near,
 )
 
 
@@ -32,10 +33,18 @@ def sliding_friction(q, p):
     dependence Pouliquen (1999) measured for the layers flows leave on rough inclines: thick
     layers slide at the stop angle, thin ones need nearly the start angle. A layer on a bed at
     slope s between the angles keeps moving only if thicker than h_stop = L (mu_s - s) / (s - mu)."""
+    if p[P_STOP_DEPTH] <= 0.0:
+        return p[P_SINPHI]
+    h, w, regime = _recover(q, p)
+    return sliding_friction_of(h, p)
+
+
+@nb.njit(cache=True)
+def sliding_friction_of(h, p):
+    """``sliding_friction`` of a layer h deep."""
     depth = p[P_STOP_DEPTH]
     if depth <= 0.0:
         return p[P_SINPHI]
-    h, w, regime = _recover(q, p)
     return p[P_SINPHI] + (p[P_SINPHI_S] - p[P_SINPHI]) * depth / (depth + h)
 
 
@@ -188,14 +197,15 @@ def source_step_split(q, q_old, q_half, p, dt, second):
     """Coulomb bed friction over dt after the hyperbolic update q, then deposition/dilation:
     (new state, mixture volume removed). ``source_step_known`` with q_old's layer recovered
     where it is needed."""
-    qn, removed, known, h, w, regime = source_step_known(q, q_old, -1.0, -1, q_half, p, dt, second)
+    qn, removed, known, h, w, regime = source_step_known(q, q_old, -1.0, -1, 0.0, q_half, (-1.0, -1.0, -1), p, dt,
+                                                         second)
     return qn, removed
 
 
 @nb.njit(cache=True)
-def _explicit_first_order(q, q_old, w_old, regime_old, p, dt):
+def _explicit_first_order(q, q_old, w_old, regime_old, h_near, p, dt):
     """(|Q3| after an explicit Coulomb step with the layer of q_old, its recovery) or (-1, ...)
-    where the backward Euler step must decide (see ``source_step_known``)."""
+    where the backward Euler step must decide (see ``source_step_known``; h_near: as there)."""
     if w_old < 0.0:
         h_old, w_old, regime_old = _recover(q_old, p)
     q3 = q[2]
@@ -203,17 +213,22 @@ def _explicit_first_order(q, q_old, w_old, regime_old, p, dt):
     if not brake < 0.5 * abs(q3):
         return -1.0, 0.0, 0.0, -1
     x = abs(q3) - brake
-    h, w, regime = _recover((q[0], q[1], x if q3 > 0.0 else -x), p)
+    h, w, regime = recover_near((q[0], q[1], x if q3 > 0.0 else -x), p, h_near)
     if regime != regime_old:
         return -1.0, 0.0, 0.0, -1
     return x, h, w, regime
 
 
 @nb.njit(cache=True)
-def source_step_known(q, q_old, w_old, regime_old, q_half, p, dt, second):
+def source_step_known(q, q_old, w_old, regime_old, h_near, q_half, layer_half, p, dt, second):
     """``source_step_split`` with q_old's recovered W and regime given (w_old < 0: recover them
     if needed): (new state, mixture volume removed, known, h, W, regime), where known says that
     (h, W, regime) is the recovery of the new state on p (so the step need not recover it again).
+    h_near > 0: a depth close to the states' (the cell's before the step), from which the
+    recoveries take their closure depth by Halley's iteration (``granular.recover_near``).
+    layer_half: (h, W, regime) of the layer at t + dt/2 where the caller knows it (the granular
+    step: the mean of the predicted faces' rows, regime -1 where their regimes differ), else
+    h < 0: q_half's recovery.
 
     On an inclined plane (``plane_angle`` theta) gravity along it, g sin(theta) W, is added
     first (explicitly, W of q_half), so the Coulomb test weighs it with the pressure push.
@@ -226,7 +241,8 @@ def source_step_known(q, q_old, w_old, regime_old, q_half, p, dt, second):
     Second order (``second``): the explicit midpoint rule, W from q_half (the cell at t + dt/2,
     the mean of its predicted faces): second order in time where the flow is smooth. Both
     explicit steps are taken only where the friction removes less than half the momentum
-    (so they never reverse it) and the layer keeps its recovery regime (q_old's, resp. q_half's):
+    (so they never reverse it) and the layer after it keeps its recovery regime (q_old's, resp.
+    the half step's; that recovery is the new state's, so the step need not recover it again):
     where it starts, stops, reaches the rigid base (W jumps with the momentum there, e.g. from
     a resting layer to a deep column), or where the friction is stiff (a creeping compact
     column, whose explicit friction oscillated for a second in the failed pile), the backward
@@ -254,13 +270,18 @@ def source_step_known(q, q_old, w_old, regime_old, q_half, p, dt, second):
         else:
             x = -1.0
             if second and q_half[2] * q3 > 0.0:
-                h_half, w_half, regime_half = _recover(q_half, p)
-                h, w, regime = _recover(qd, p)
-                brake = dt * p[P_G] * sliding_friction(q_half, p) * w_half
-                if regime_half == regime and brake < 0.5 * abs(q3):
+                h_half, w_half, regime_half = layer_half
+                if h_half < 0.0:
+                    h_half, w_half, regime_half = recover_near(q_half, p, h_near)
+                brake = dt * p[P_G] * sliding_friction_of(h_half, p) * w_half
+                if brake < 0.5 * abs(q3):
                     x = abs(q3) - brake
+                    h, w, regime = recover_near((q1, q2, x if q3 > 0.0 else -x), p, h_near)
+                    if regime != regime_half:
+                        x = -1.0
+                    known = x >= 0.0
             elif not second and q_old[2] * q3 > 0.0:
-                x, h, w, regime = _explicit_first_order(qd, q_old, w_old, regime_old, p, dt)
+                x, h, w, regime = _explicit_first_order(qd, q_old, w_old, regime_old, h_near, p, dt)
                 known = x >= 0.0
             if x < 0.0:
                 # the layer changes regime within the step (starts, stops, reaches the rigid
@@ -270,7 +291,7 @@ def source_step_known(q, q_old, w_old, regime_old, q_half, p, dt, second):
         q3 = x if q3 > 0.0 else -x
     if q3 != 0.0:
         if not known:
-            h, w, regime = _recover((q1, q2, q3), p)
+            h, w, regime = recover_near((q1, q2, q3), p, h_near)
             known = True
         if w < p[P_WEPS]:
             q3 = 0.0          # the layer holds less solids than half a resting layer: it arrests

@@ -43,8 +43,10 @@ def jac_of(q, p, h, w, regime, iw, alpha, slope):
     dw0, dw1, dw2 = _grad_w(q, p, h, w, regime)
     diw = _dinv_w(w, p[P_WEPS])
     ia = 1.0 / alpha
-    # grad(1/alpha) = -alpha' ia^2 (h grad W - W grad h) / h^2
-    k = -slope * ia * ia / (h * h)
+    # grad(1/alpha) = -alpha' ia^2 (h grad W - W grad h) / h^2 (1/h^2 apart: it does not wait
+    # for alpha's exp)
+    ih2 = 1.0 / (h * h)
+    k = -slope * ia * ia * ih2
     di0 = k * (h * dw0 - w * dh0)
     di1 = k * (h * dw1 - w * dh1)
     di2 = k * (h * dw2 - w * dh2)

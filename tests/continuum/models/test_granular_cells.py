@@ -109,15 +109,19 @@ def test_newton_bounds_refuse_complex_and_inner_guesses_on_random_cubics():
 
 def test_bounds_with_the_cubic_fallback_bound_numpys_spectrum():
     """``bounds`` (Newton where provable, else the cubic) from the previous bounds of a nearby
-    state (a step's change, 1e-4 relative in each component)."""
+    state (a step's change, 1e-4 relative in each component), with the depth by Halley's
+    iteration from the nearby state's (as the step computes it). The spectrum is numpy's of the
+    row's own matrix: a state on a regime boundary (a layer whose closure depth is the column
+    down to the rigid base, to rounding) may take the other regime's matrix from Halley's depth
+    than from the power's, 1 ulp apart (the matrix jumps there)."""
     rng = np.random.default_rng(3)
     for q in _states(rng, 2000):
-        lam, _ = _eigen(q)
-        if np.abs(lam.imag).max() > 1e-9 * np.abs(lam).max():
-            continue
         prev = tuple(v * (1 + 1e-4 * rng.standard_normal()) for v in q)
         r_prev = gc.fresh_row(prev, P)
-        r = gc.cell_row(q, P, r_prev[gc.ROW_LO], r_prev[gc.ROW_HI], True)
+        r = gc.cell_row(q, P, r_prev[gc.ROW_LO], r_prev[gc.ROW_HI], r_prev[gc.ROW_H], True)
+        lam = np.linalg.eigvals(np.reshape(gc.row_matrix(r), (3, 3)))
+        if np.abs(lam.imag).max() > 1e-9 * np.abs(lam).max():
+            continue
         tol = 1e-10 * np.abs(lam).max()
         assert r[gc.ROW_LO] <= lam.real.min() + tol and r[gc.ROW_HI] >= lam.real.max() - tol
 
@@ -185,11 +189,39 @@ def test_friction_from_the_cached_layer_never_reverses_the_momentum(second):
         q_old = (q[0], q[1], q[2] * rng.choice([1.0, -1.0, 0.0, 1.0]) * rng.uniform(0.5, 1.5))
         h, w, regime = gr._recover(q_old, P)
         dt = 10 ** rng.uniform(-6, 1)
-        (q1, q2, q3), removed, known, hk, wk, rk = gf.source_step_known(q, q_old, w, regime, q, P, dt, second)
+        (q1, q2, q3), removed, known, hk, wk, rk = gf.source_step_known(q, q_old, w, regime, h, q, (-1.0, -1.0, -1),
+                                                                        P, dt, second)
         assert q1 == q[0]
         assert q3 == 0.0 or np.sign(q3) == np.sign(q[2])
         assert abs(q3) <= abs(q[2])
         if known:
-            assert (hk, wk, rk) == gr._recover((q1, q2, q3), P)
+            # the recovery the friction hands back is the new state's, its depth by Halley's
+            # iteration from the old one's: the power's to a few ulp (test_closure_depth_...)
+            # (the regimes agree but on a regime boundary, where the depths do to rounding)
+            h_new, w_new, r_new = gr._recover((q1, q2, q3), P)
+            assert hk == pytest.approx(h_new, rel=1e-14) and wk == pytest.approx(w_new, rel=1e-12, abs=1e-17)
+            assert rk == r_new or hk == pytest.approx(h_new, rel=1e-15)
             explicit += 1
     assert explicit > 100
+
+
+def test_closure_depth_by_halley_matches_the_power_and_the_exact_root():
+    """The closure depth (K / M_e)^(2/3) by Halley's iteration from a depth up to 1 % off
+    (``granular.closure_depth``, what the step takes from a cell's previous depth) lies within
+    2 ulp of the exact root (extended precision) over 16 decades of K and 5 of M_e, and within
+    12 ulp of the power (whose exponent 2/3 is rounded: the power is up to 12 ulp off itself);
+    from a guess further off, or none, it is the power."""
+    rng = np.random.default_rng(5)
+    n = 20000
+    k = 10 ** rng.uniform(-14, 2, n)
+    me = 10 ** rng.uniform(-5, 0, n)
+    exact = np.cbrt((k.astype(np.longdouble) / me.astype(np.longdouble)) ** 2)
+    power = (k / me) ** (2.0 / 3.0)
+    for spread in (1e-9, 1e-6, 1e-4, 9e-3):
+        near = power * (1 + rng.uniform(-spread, spread, n))
+        halley = np.array([gr.closure_depth(a, b, c) for a, b, c in zip(k, me, near)])
+        ulp = np.spacing(power)
+        assert np.abs((halley - exact) / ulp).max() <= 2.0
+        assert np.abs((halley - power) / ulp).max() <= 12.0
+    for a, b, c in zip(k[:200], me[:200], power[:200]):
+        assert gr.closure_depth(a, b, 1.05 * c) == gr.closure_depth(a, b, 0.0) == (a / b) ** (2.0 / 3.0)
