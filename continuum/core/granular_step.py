@@ -36,8 +36,8 @@ from continuum.models import granular_friction as gf
 from continuum.models import granular_waves as gw
 from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
 from continuum.models.granular import (CREEP_SPEED, P_CSTAR, P_G, P_WEPS, _inv_w, admissible, alpha_of_c,
-                                       face_speed_admissible, flux_of, from_reconstruction, ncp_integral_of,
-                                       recover_near, to_reconstruction)
+                                       face_speed_admissible, flux_of, from_reconstruction, layer_speed,
+                                       ncp_integral_of, recover_near, to_reconstruction)
 from continuum.models.model_table import GRANULAR
 
 
@@ -121,7 +121,7 @@ def _face_state(qf, p, h_near):
     h, w, regime = recover_near(qf, p, h_near)
     iw = _inv_w(w, p[P_WEPS])
     a = alpha_of_c(w / h, p)
-    return h, w, regime, iw, a, abs(qf[2]) * iw / a
+    return h, w, regime, iw, a, layer_speed(qf[2], iw, a)
 
 
 @nb.njit(cache=True)

@@ -244,7 +244,8 @@ def _grad_h(q, p, h, regime):
     if regime == FREE:
         m = p[P_CSTAR] * q[1] - q[0]
         c = (2.0 / 3.0) * h
-        return (c / m, -c * p[P_CSTAR] / m, c / q[2])
+        c_m = c * (1.0 / m)         # (one division for two components)
+        return (c_m, -c_m * p[P_CSTAR], c / q[2])
     if regime == FLOOR:
         return (0.0, 0.0, (2.0 / 3.0) * h / q[2])
     if regime == BASE:
@@ -294,8 +295,16 @@ def flux(q, p):
 
 @nb.njit(cache=True)
 def flux_of(q3, h, iw, a, p):
-    """``flux`` from the recovered depth h, 1/W (``_inv_w``) and alpha(C)."""
-    return (q3, h * q3 * iw / a, p[P_BETA] * q3 * q3 * iw / (a * a))
+    """``flux`` from the recovered depth h, 1/W (``_inv_w``) and alpha(C). (1/alpha as a product:
+    the same 1/alpha as ``layer_speed``'s, one division for both where a kernel needs both.)"""
+    ia = 1.0 / a
+    return (q3, h * q3 * iw * ia, p[P_BETA] * q3 * q3 * iw * (ia * ia))
+
+
+@nb.njit(cache=True)
+def layer_speed(q3, iw, a):
+    """|U| = |Q3| / (alpha C h) from 1/W (``_inv_w``) and alpha(C)."""
+    return abs(q3) * iw * (1.0 / a)
 
 
 @nb.njit(cache=True)
@@ -313,11 +322,11 @@ def ncp_integral_of(hl, wl, eta_l, hr, wr, eta_r, g):
     (FREE, FLOOR, BASE: h or C not linear in Q) a smooth path whose integral differs from the
     segment's by O(|dQ|^3), so the scheme's order is kept; a uniform flow (equal h and C) gets
     g W d eta exactly, as before. It replaced 3-point Gauss-Legendre along the segment, which
-    costs three depth recoveries per interface (docs/continuum-core.md, "Speed")."""
-    cl = wl / hl
-    cr = wr / hr
-    return g * ((eta_r - eta_l) * (2.0 * wl + 2.0 * wr + cl * hr + cr * hl)
-                + (cr - cl) * (hl * hl + hl * hr + hr * hr)) / 6.0
+    costs three depth recoveries per interface (docs/continuum-core.md, "Speed"). Written with
+    one division, C_l h_r = W_l h_r^2 / (h_l h_r) and so on."""
+    i_hh = 1.0 / (hl * hr)
+    return g * ((eta_r - eta_l) * (2.0 * wl + 2.0 * wr + (wl * hr * hr + wr * hl * hl) * i_hh)
+                + (wr * hl - wl * hr) * i_hh * (hl * hl + hl * hr + hr * hr)) * (1.0 / 6.0)
 
 
 @nb.njit(cache=True)
@@ -473,11 +482,11 @@ def face_admissible(qf, q0, p):
     if q0[2] == 0.0 or not admissible(qf, p):
         return False
     h0, w0, r0 = _recover(q0, p)
-    u0 = abs(q0[2]) * _inv_w(w0, p[P_WEPS]) / alpha_of_c(w0 / h0, p)
+    u0 = layer_speed(q0[2], _inv_w(w0, p[P_WEPS]), alpha_of_c(w0 / h0, p))
     if u0 < CREEP_SPEED:
         return False
     hf, wf, rf = _recover(qf, p)
-    uf = abs(qf[2]) * _inv_w(wf, p[P_WEPS]) / alpha_of_c(wf / hf, p)
+    uf = layer_speed(qf[2], _inv_w(wf, p[P_WEPS]), alpha_of_c(wf / hf, p))
     return face_speed_admissible(hf, uf, h0, r0, u0, p)
 
 

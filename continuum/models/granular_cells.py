@@ -26,7 +26,7 @@ import math
 
 import numba as nb
 
-from continuum.models.granular import P_WEPS, _alphas, _inv_w, flux_of, recover_near
+from continuum.models.granular import P_WEPS, _alphas, _inv_w, flux_of, layer_speed, recover_near
 from continuum.models.granular_waves import char_poly, jac_of, roots_of
 
 # columns of a cell table (rows: cells, ghosts included)
@@ -138,7 +138,7 @@ def row_of(q, p, h, w, regime, lo_prev, hi_prev, newton):
     j = jac_of(q, p, h, w, regime, iw, a_jac, slope)
     tr, m2, det = char_poly(j)
     lo, hi = bounds(tr, m2, det, lo_prev, hi_prev, newton)
-    return (h, w, float(regime), f[0], f[1], f[2], lo, hi, abs(q[2]) * iw / a_flux,
+    return (h, w, float(regime), f[0], f[1], f[2], lo, hi, layer_speed(q[2], iw, a_flux),
             j[3], j[4], j[5], j[6], j[7], j[8])
 
 
