@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 
 import numba as nb
+# (the kernels divide by no quantity that can be 0, and take error_model="numpy": see the
+# docstring of continuum.models.granular)
 
 from continuum.core.reconstruction import limited_slope
 from continuum.core.riemann import (OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, path_jump_fluxes,
@@ -41,7 +43,7 @@ from continuum.models.granular import (CREEP_SPEED, P_CSTAR, P_G, P_WEPS, _inv_w
 from continuum.models.model_table import GRANULAR
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _row(rows, i):
     """Row i of the table (the matrix columns as 0 where the table has none: ``store_row``)."""
     if rows.shape[1] > gc.ROW_JAC:
@@ -51,12 +53,12 @@ def _row(rows, i):
             rows[i, 8], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _flux(r):
     return (r[gc.ROW_FLUX], r[gc.ROW_FLUX + 1], r[gc.ROW_FLUX + 2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _path_jump(ql, qr, rl, rr, p):
     """``riemann.path_jump_fluxes`` of the granular model from the two states' rows (the closed
     form where their regimes agree, ``granular.ncp_integral``)."""
@@ -67,7 +69,7 @@ def _path_jump(ql, qr, rl, rr, p):
             (rr[gc.ROW_FLUX + 2] - rl[gc.ROW_FLUX + 2]) + b)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _interface(solver, ql, qr, rl, rr, pl, pr, newton):
     """(D-, D+, s) of the interface (ql, qr) whose rows are rl, rr: ``fluctuations_fluxes`` with
     the fluxes, depths and eigenvalue bounds taken from the rows."""
@@ -89,7 +91,7 @@ def _interface(solver, ql, qr, rl, rr, pl, pr, newton):
     return hllem_of(ql, qr, a, sl, sr, _intermediate_field(ql, qr, rl, rr, pl, newton))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _intermediate_field(ql, qr, rl, rr, p, newton):
     """``granular_waves.intermediate_field`` from the rows: their matrices, and the middle
     eigenvalue by Newton from the one their bounds imply (tr - lo - hi) where ``newton``."""
@@ -107,14 +109,14 @@ def _intermediate_field(ql, qr, rl, rr, p, newton):
     return gw.middle_field(ql, qr, j, l1)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def fill_rows(q, rows, p, geometry, first, last):
     """Cubic-bound rows of the cells first..last-1 of q (ghosts, or every cell at the start)."""
     for i in range(first, last):
         gc.store_row(rows, i, gc.fresh_row(_load(q, i), with_geometry(p, geometry[i, 0], geometry[i, 1])))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _face_state(qf, p, h_near):
     """(h, W, regime, 1/W, alpha, |U|) of a reconstructed face state, recovered once (from the
     depth h_near, ``granular.recover_near``)."""
@@ -124,7 +126,7 @@ def _face_state(qf, p, h_near):
     return h, w, regime, iw, a, layer_speed(qf[2], iw, a)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
     """``scheme._faces`` of one cell, and the rows of its two faces (bounds from the cell's row):
     the same reconstruction, predictor and face tests (``granular.face_admissible``), with the
@@ -169,7 +171,7 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
     return ql, qr, rl, rr
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux, rows, rows_new,
                      fresh, newton):
     """``scheme.advance`` for the granular model (same arguments and returns), reading the rows of

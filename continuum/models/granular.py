@@ -48,6 +48,16 @@ Where that map has no answer the kernels use a documented rest representation
 Parameters p: see the P_* indices; built by ``continuum.models.registry``. The kernels
 take and return 3-tuples (the core's interface, docs/contracts.md); the
 Jacobian is computed as a 9-tuple so eigenvalues stay off the heap too.
+
+The kernels of the granular modules (this one, ``granular_cells``, ``granular_waves``,
+``granular_friction`` and ``continuum.core.granular_step``) are compiled with
+error_model="numpy": a division by zero gives inf or nan instead of raising. numba's default
+tests every divisor and raises from there, a branch per division, and the granular step does
+twenty to thirty divisions per cell (5 to 10 % of its time, docs/continuum-core.md). None of
+them divides by a quantity that can be 0: each divisor is bounded away from it by the recovery
+(h >= h_r, M_e >= M_r > 0, W floored in ``_inv_w``, alpha >= a_f > 0) or tested just before
+(Newton's p', the eigenvectors' l . r); a non-finite state would be refused by the step's
+check of the new state all the same.
 """
 from __future__ import annotations
 
@@ -92,7 +102,7 @@ FLOOR = 3          # h from the closure with M floored at M_r
 BASE = 4           # h = eta - z_rigid: the whole erodible column flows
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _depth_cap(q, p):
     """(largest flowing depth, regime there): the material above the non-erodible base,
     eta - z_rigid, or the safety bound h_max; never below the resting layer."""
@@ -102,7 +112,7 @@ def _depth_cap(q, p):
     return p[P_HMAX], CAPPED
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _recover(q, p):
     """(h, W = C h, regime) from Q. Never fails: every Q maps to h in [h_r, h_cap], 0 <= W <= C* h.
 
@@ -115,7 +125,7 @@ def _recover(q, p):
     return recover_near(q, p, 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def recover_near(q, p, h_near):
     """``_recover`` with the closure depth by Halley's iteration from a depth h_near > 0 known to
     be close (the cell's depth before the step, ``closure_depth``); h_near = 0: the power."""
@@ -152,7 +162,7 @@ HALLEY_RANGE = 0.03
 ONE_STEP = 3e-6
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def closure_depth(k, me, h_near):
     """(K / M_e)^(2/3), the root of M_e^2 h^3 = K^2 (K > 0, M_e > 0): Halley's iteration from
     h_near where that is close (``HALLEY_RANGE``), else the power (a call of 35 to 40 ns under
@@ -176,7 +186,7 @@ def closure_depth(k, me, h_near):
     return (k / me) ** (2.0 / 3.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def alpha_of_c(c, p):
     """Shape factor alpha(C) = a_f + (1 - a_f) exp(-(1 - C/C*)/delta): 1 in compact material
     (uniform c over the depth), the flowing value a_f in dilute flow; constant a_f if delta = 0.
@@ -191,7 +201,7 @@ def alpha_of_c(c, p):
     return a_f + (1.0 - a_f) * math.exp(min(c - cs, 0.0) / (cs * delta))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def alpha_and_slope(c, p):
     """(alpha(C), d alpha/dC) with one exp (the Jacobian needs both); the slope is 0 for the
     constant law and above C*, where alpha is held at 1."""
@@ -207,7 +217,7 @@ def alpha_and_slope(c, p):
     return a_f + e, e / scale
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _alphas(c, p):
     """(alpha_of_c, alpha_and_slope) of C with one exp, to the bit: the per-cell pass
     (``granular_cells``) needs both, and the exp is a fifth of a cell's flux."""
@@ -223,7 +233,7 @@ def _alphas(c, p):
     return a_f + e, a_f + e, e / scale
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _inv_w(w, w_eps):
     # 1/W away from an empty layer, smoothly to 0 as W -> 0 (like shallow water's dry velocity).
     if w >= w_eps:
@@ -231,7 +241,7 @@ def _inv_w(w, w_eps):
     return 2.0 * w / (w * w + w_eps * w_eps)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _dinv_w(w, w_eps):
     if w >= w_eps:
         return -1.0 / (w * w)
@@ -239,7 +249,7 @@ def _dinv_w(w, w_eps):
     return 2.0 * (w_eps * w_eps - w * w) / (den * den)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _grad_h(q, p, h, regime):
     if regime == FREE:
         m = p[P_CSTAR] * q[1] - q[0]
@@ -253,7 +263,7 @@ def _grad_h(q, p, h, regime):
     return (0.0, 0.0, 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _grad_w(q, p, h, w, regime):
     """grad of W = C* h - max(M, 0) (zero where W is clamped at 0)."""
     if w <= 0.0:
@@ -265,7 +275,7 @@ def _grad_w(q, p, h, w, regime):
     return (cs * g0, cs * g1, cs * g2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def primitive(q, p):
     """(h, U, z_b, C, eta) of the state q."""
     h, w, regime = _recover(q, p)
@@ -273,7 +283,7 @@ def primitive(q, p):
     return h, q[2] * _inv_w(w, p[P_WEPS]) / alpha_of_c(c, p), q[1] - h, c, q[1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def primitives(q, p, geometry, out):
     """Primitive fields of the cells q (rows) whose geometry rows are (width, rigid base)."""
     for i in range(q.shape[0]):
@@ -286,14 +296,14 @@ def primitives(q, p, geometry, out):
         out[i, 4] = eta
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def flux(q, p):
     """(alpha C h U, h U, beta C h U^2); the hydrostatic g C h^2/2 is in ``ncp`` (see there)."""
     h, w, regime = _recover(q, p)
     return flux_of(q[2], h, _inv_w(w, p[P_WEPS]), alpha_of_c(w / h, p), p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def flux_of(q3, h, iw, a, p):
     """``flux`` from the recovered depth h, 1/W (``_inv_w``) and alpha(C). (1/alpha as a product:
     the same 1/alpha as ``layer_speed``'s, one division for both where a kernel needs both.)"""
@@ -301,13 +311,13 @@ def flux_of(q3, h, iw, a, p):
     return (q3, h * q3 * iw * ia, p[P_BETA] * q3 * q3 * iw * (ia * ia))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def layer_speed(q3, iw, a):
     """|U| = |Q3| / (alpha C h) from 1/W (``_inv_w``) and alpha(C)."""
     return abs(q3) * iw * (1.0 / a)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ncp_integral_of(hl, wl, eta_l, hr, wr, eta_r, g):
     """The momentum's non-conservative product integrated from the left state to the right one
     along the path linear in the primitive variables (eta, h, C) (the C's from W = C h).
@@ -329,7 +339,7 @@ def ncp_integral_of(hl, wl, eta_l, hr, wr, eta_r, g):
                 + (wr * hl - wl * hr) * i_hh * (hl * hl + hl * hr + hr * hr)) * (1.0 / 6.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ncp_integral(ql, qr, p):
     """(closed, (0, 0, ``ncp_integral_of``)) of the interface (ql, qr) on the parameters p:
     closed is False where the two states' recovery regimes differ (a column flowing down to the
@@ -344,7 +354,7 @@ def ncp_integral(ql, qr, p):
     return True, (0.0, 0.0, ncp_integral_of(hl, wl, ql[1], hr, wr, qr[1], p[P_G]))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ncp(q, dq, p):
     """B(q) dq for the pressure and bed-slope terms together.
 
@@ -364,7 +374,7 @@ def ncp(q, dq, p):
     return (0.0, 0.0, p[P_G] * (w * dq[1] + 0.5 * h * h * dc))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def geometry_states(ql, qr, pl, pr):
     """The interface of two cells with different rigid bases or widths: (changed, ql*, qr*, B*,
     z*, thrust_l, thrust_r) (``model_table.hydrostatic_states``).
@@ -399,7 +409,7 @@ def geometry_states(ql, qr, pl, pr):
     return True, ql, qr, b_star, z_star, _base_thrust(ql, pl, ps), _base_thrust(qr, pr, ps)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _above_static_step(q, p, ps):
     """(state, thrust) of one side on the higher static bed of ps (the erosion law).
 
@@ -420,7 +430,7 @@ def _above_static_step(q, p, ps):
     return (q[0], q[1], q[2] * min(wb / wa, 1.0)), (0.0, 0.0, t)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _step_thrust(q, ha, hb, p, ps):
     """The thrust of a base or static-bed step on a state q whose depth is ha on its own base
     and hb on the higher one: the exact path integral at fixed Q (dQ2 = 0, M fixed) of
@@ -435,7 +445,7 @@ def _step_thrust(q, ha, hb, p, ps):
     return 0.5 * p[P_G] * m * (max(hb, h_empty) - max(ha, h_empty)) * ps[P_WIDTH]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _base_thrust(q, p, ps):
     if p[P_ZRIGID] == ps[P_ZRIGID] or q[2] == 0.0:
         return (0.0, 0.0, 0.0)
@@ -444,18 +454,18 @@ def _base_thrust(q, p, ps):
     return (0.0, 0.0, _step_thrust(q, ha, hb, p, ps))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def to_reconstruction(q, p):
     """(eta = Q2, M = C* Q2 - Q1, Q3): uniform or linear at rest and in uniform flow."""
     return (q[1], p[P_CSTAR] * q[1] - q[0], q[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def from_reconstruction(w, p):
     return (p[P_CSTAR] * w[0] - w[1], w[0], w[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def admissible(q, p):
     """Finite, and C <= C* (M >= 0 up to round-off of the bed's solids)."""
     if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])):
@@ -464,7 +474,7 @@ def admissible(q, p):
     return m >= -1e-12 * (abs(q[0]) + p[P_CSTAR] * p[P_HREST])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def face_admissible(qf, q0, p):
     """A second-order face state qf of the cell q0 is usable: admissible, and its velocity
     no faster than the cell's own speed plus its gravity-wave speed. The reconstruction is
@@ -490,7 +500,7 @@ def face_admissible(qf, q0, p):
     return face_speed_admissible(hf, uf, h0, r0, u0, p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def face_speed_admissible(hf, uf, h0, r0, u0, p):
     """The last part of ``face_admissible`` (past admissible(qf), Q3 != 0 and the creep test),
     from the face's depth and speed and the cell's depth, regime and speed."""

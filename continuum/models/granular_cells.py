@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 
 import numba as nb
+# (the kernels divide by no quantity that can be 0, and take error_model="numpy": see the
+# docstring of continuum.models.granular)
 
 from continuum.models.granular import P_WEPS, _alphas, _inv_w, flux_of, layer_speed, recover_near
 from continuum.models.granular_waves import char_poly, jac_of, roots_of
@@ -51,7 +53,7 @@ GUESS_MARGIN = 1e-3
 NEWTON_STEPS = 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _poly(x, tr, m2, det):
     """(p(x), p'(x), bound of the rounding error of p, of p') by Horner's rule."""
     ax = abs(x)
@@ -62,7 +64,7 @@ def _poly(x, tr, m2, det):
     return pv, dv, ep, ed
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _all_real(tr, m2, det):
     """The three roots are real with a margin the cubic's own test (disc >= -1e-10 scale^2) cannot
     contradict."""
@@ -75,7 +77,7 @@ def _all_real(tr, m2, det):
     return disc > 1e-8 * max(abs(pp * pp * pp), qq * qq, 1e-300)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _newton_side(x, tr, m2, det, side):
     """(ok, bound) from the guess x: side = 1 bounds the largest root from above, -1 the smallest
     from below (module docstring); ok is False where x is not provably outside the spectrum."""
@@ -92,7 +94,7 @@ def _newton_side(x, tr, m2, det, side):
     return True, x + side * 4.0 * _EPS * abs(x)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def newton_bounds(tr, m2, det, lo_guess, hi_guess):
     """(ok, lower bound of the smallest root, upper bound of the largest) by Newton steps from
     guesses below / above the spectrum; ok is False where the cubic must decide."""
@@ -105,7 +107,7 @@ def newton_bounds(tr, m2, det, lo_guess, hi_guess):
     return ok_lo, lo, hi
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bounds(tr, m2, det, lo_prev, hi_prev, newton):
     """(lower, upper) eigenvalue bounds: Newton from just outside the previous bounds where
     ``newton`` and provable, else the cubic's extreme roots (what the generic step uses)."""
@@ -118,7 +120,7 @@ def bounds(tr, m2, det, lo_prev, hi_prev, newton):
     return l0, l2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def cell_row(q, p, lo_prev, hi_prev, h_near, newton):
     """(h, W, regime, F0, F1, F2, eigenvalue lower bound, upper bound, |U|, A's rows 2 and 3) of
     the state q, the quantities the step uses, each to the bit as the model's own kernels compute
@@ -129,7 +131,7 @@ def cell_row(q, p, lo_prev, hi_prev, h_near, newton):
     return row_of(q, p, h, w, regime, lo_prev, hi_prev, newton)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def row_of(q, p, h, w, regime, lo_prev, hi_prev, newton):
     """``cell_row`` of a state whose recovery (h, W, regime) on p is known."""
     a_flux, a_jac, slope = _alphas(w / h, p)
@@ -142,14 +144,14 @@ def row_of(q, p, h, w, regime, lo_prev, hi_prev, newton):
             j[3], j[4], j[5], j[6], j[7], j[8])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def row_matrix(r):
     """The matrix A of a row, as the 9-tuple ``granular_waves`` takes."""
     return (0.0, 0.0, 1.0, r[ROW_JAC], r[ROW_JAC + 1], r[ROW_JAC + 2], r[ROW_JAC + 3], r[ROW_JAC + 4],
             r[ROW_JAC + 5])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def middle_eigenvalue(j, guess, newton):
     """(real, middle eigenvalue) of the matrix j: Newton iterations from ``guess`` where
     ``newton``, accepted once a step is below 1e-12 of the eigenvalues' scale at a point where
@@ -171,7 +173,7 @@ def middle_eigenvalue(j, guess, newton):
     return real, l1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def store_row(rows, i, r):
     """Row i of the table rows, as many columns as it has (ROW_JAC without the matrix: only HLLEM
     reads it, and at 1e6 cells the table's memory traffic is a third of the step)."""
@@ -179,7 +181,7 @@ def store_row(rows, i, r):
         rows[i, k] = r[k]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def fresh_row(q, p):
     """``cell_row`` with the cubic's bounds (no previous row to start from)."""
     return cell_row(q, p, 0.0, 0.0, 0.0, False)

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 
 import numba as nb
+# (the kernels divide by no quantity that can be 0, and take error_model="numpy": see the
+# docstring of continuum.models.granular)
 
 from continuum.models.granular import (
     P_CREST,
@@ -26,7 +28,7 @@ from continuum.models.granular import (
 )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def sliding_friction(q, p):
     """The dynamic friction coefficient of a moving state q: sin(phi), or with a stop depth L
     (``stop_depth``) mu(h) = sin(phi) + (sin(phi_s) - sin(phi)) L / (L + h), the thickness
@@ -39,7 +41,7 @@ def sliding_friction(q, p):
     return sliding_friction_of(h, p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def sliding_friction_of(h, p):
     """``sliding_friction`` of a layer h deep."""
     depth = p[P_STOP_DEPTH]
@@ -48,7 +50,7 @@ def sliding_friction_of(h, p):
     return p[P_SINPHI] + (p[P_SINPHI_S] - p[P_SINPHI]) * depth / (depth + h)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _friction(q, p, dt, sin_phi):
     """|Q3| after the Coulomb friction over dt, by backward Euler: x + dt g sin(phi) W(x) = |Q3|.
 
@@ -94,14 +96,14 @@ def _friction(q, p, dt, sin_phi):
     return min(max(x, 0.0), qs)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _rest_weight(q, p):
     """C h of the state q brought to rest (its resting layer): what the Coulomb test weighs."""
     cs = p[P_CSTAR]
     return max(cs * p[P_HREST] - max(cs * q[1] - q[0], 0.0), 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def predictor_source(q_before, q_after, p, dt):
     """Friction over dt on a second-order face state, in the Hancock predictor.
 
@@ -122,7 +124,7 @@ def predictor_source(q_before, q_after, p, dt):
     return predictor_source_known(q_before, w, q_after, p, dt)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def predictor_source_known(q_before, w, q_after, p, dt):
     """``predictor_source`` with the W of q_before known."""
     m0 = q_before[2]
@@ -145,7 +147,7 @@ def predictor_source_known(q_before, w, q_after, p, dt):
     return (q_after[0], q_after[1], m1 - cut if m1 > 0.0 else m1 + cut)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _plane_step(q, q_old, p, dt):
     """Q3 after gravity along an inclined plane and the Coulomb friction over dt (backward Euler
     on the net force, both on the same layer W(Q3)).
@@ -185,14 +187,14 @@ def _plane_step(q, q_old, p, dt):
     return s * x
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def source_step(q, p, dt):
     """First-order source step of a state q that was moving (as q itself, so the explicit step
     weighs its own layer): see ``source_step_split``."""
     return source_step_split(q, q, q, p, dt, False)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def source_step_split(q, q_old, q_half, p, dt, second):
     """Coulomb bed friction over dt after the hyperbolic update q, then deposition/dilation:
     (new state, mixture volume removed). ``source_step_known`` with q_old's layer recovered
@@ -202,7 +204,7 @@ def source_step_split(q, q_old, q_half, p, dt, second):
     return qn, removed
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _explicit_first_order(q, q_old, w_old, regime_old, h_near, p, dt):
     """(|Q3| after an explicit Coulomb step with the layer of q_old, its recovery) or (-1, ...)
     where the backward Euler step must decide (see ``source_step_known``; h_near: as there)."""
@@ -219,7 +221,7 @@ def _explicit_first_order(q, q_old, w_old, regime_old, h_near, p, dt):
     return x, h, w, regime
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def source_step_known(q, q_old, w_old, regime_old, h_near, q_half, layer_half, p, dt, second):
     """``source_step_split`` with q_old's recovered W and regime given (w_old < 0: recover them
     if needed): (new state, mixture volume removed, known, h, W, regime), where known says that

@@ -7,6 +7,8 @@ from __future__ import annotations
 import math
 
 import numba as nb
+# (the kernels divide by no quantity that can be 0, and take error_model="numpy": see the
+# docstring of continuum.models.granular)
 
 from continuum.models.granular import (
     P_BETA,
@@ -22,7 +24,7 @@ from continuum.models.granular import (
 )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _jac(q, p):
     """A = dF/dQ + B(Q) as a 9-tuple (row major), analytic in every regime of the recovery.
 
@@ -34,7 +36,7 @@ def _jac(q, p):
     return jac_of(q, p, h, w, regime, _inv_w(w, p[P_WEPS]), alpha, slope)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def jac_of(q, p, h, w, regime, iw, alpha, slope):
     """``_jac`` from the recovered (h, W, regime), 1/W and (alpha, d alpha/dC) of the state."""
     g = p[P_G]
@@ -63,7 +65,7 @@ def jac_of(q, p, h, w, regime, iw, alpha, slope):
     return (0.0, 0.0, 1.0, a10, a11, a12, a20, a21, a22)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def jacobian(q, p, a):
     """Quasi-linear matrix A = dF/dQ + B(Q), written into the 3x3 array a."""
     j = _jac((q[0], q[1], q[2]), p)
@@ -75,7 +77,7 @@ def jacobian(q, p, a):
 _SIN_120 = math.sqrt(3.0) / 2.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _cubic_roots(j):
     """Eigenvalues of the 3x3 matrix j (9-tuple) from its characteristic polynomial.
 
@@ -87,7 +89,7 @@ def _cubic_roots(j):
     return roots_of(tr, m2, det)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def char_poly(j):
     """(tr, m2, det) of the 3x3 matrix j: det(lambda I - A) = lambda^3 - tr lambda^2 + m2 lambda - det."""
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = j
@@ -98,7 +100,7 @@ def char_poly(j):
     return tr, m2, det
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def roots_of(tr, m2, det):
     """``_cubic_roots`` of the characteristic polynomial (tr, m2, det)."""
     # det(lambda I - A) = lambda^3 - tr lambda^2 + m2 lambda - det; lambda = t + tr/3 gives
@@ -145,25 +147,25 @@ def roots_of(tr, m2, det):
     return real, x0, x1, x2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def eigenvalues(q, p):
     real, l0, l1, l2 = _cubic_roots(_jac(q, p))
     return (l0, l1, l2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def hyperbolic_eigenvalues(q, p):
     """(real, l0, l1, l2): the eigenvalues and whether all three are real."""
     return _cubic_roots(_jac(q, p))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def max_abs_speed(q, p):
     real, l0, l1, l2 = _cubic_roots(_jac(q, p))
     return max(abs(l0), abs(l2))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def signal_speeds(ql, qr, p):
     """Bounds of the wave speeds: the extreme eigenvalues of ql and qr (Davis). The mean
     state's eigenvalues are not added: they cost a third of the interface (the cubic roots
@@ -173,7 +175,7 @@ def signal_speeds(ql, qr, p):
     return min(a0, b0), max(a2, b2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _eigvec(j, lam):
     """A right eigenvector of j for lam: the largest cross product of two rows of j - lam I."""
     v, best = _cross_eigvec(j, lam)
@@ -187,12 +189,12 @@ def _eigvec(j, lam):
 COND_MAX = 1e8
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def eigensystem(q, p):
     """(ok, (l0, l1, l2), (v0, v1, v2), (w0, w1, w2), det, cond) of A(q): unit right
     eigenvectors v_k, and the rows w_k of det R^-1 (w0 = v1 x v2, ...), so that
@@ -226,7 +228,7 @@ def eigensystem(q, p):
     return cond <= COND_MAX, lam, (v0, v1, v2), (w0, w1, w2), det, cond
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def abs_matrix_times(q, dq, b, p):
     """|A(q)| dq = R |Lambda| R^-1 dq for the DOT Osher solver; b is the interface's bed-step
     strength (``bed_jump``, along r_bed = (C*, 1, 0)).
@@ -253,14 +255,14 @@ def abs_matrix_times(q, dq, b, p):
     return (t0, t1, t2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _minmod(a, b):
     if a * b <= 0.0:
         return 0.0
     return a if abs(a) < abs(b) else b
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bed_jump(ql, qr, p):
     """Strength of the bed step across an interface, along r = (C*, 1, 0): the jump of
     eta that is not a step of the flowing layer, d eta - minmod(d eta, d h).
@@ -276,14 +278,14 @@ def bed_jump(ql, qr, p):
     return bed_jump_of(ql, qr, hl, hr)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bed_jump_of(ql, qr, hl, hr):
     """``bed_jump`` from the two states' recovered depths."""
     d_eta = qr[1] - ql[1]
     return d_eta - _minmod(d_eta, hr - hl)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def intermediate_field(ql, qr, p):
     """The middle field for HLLEM across (ql, qr): (present, lambda, r, strength).
 
@@ -315,12 +317,12 @@ def intermediate_field(ql, qr, p):
     return middle_field(ql, qr, j, l1)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def mean_state(ql, qr):
     return (0.5 * (ql[0] + qr[0]), 0.5 * (ql[1] + qr[1]), 0.5 * (ql[2] + qr[2]))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def mean_jac(ja, jb):
     """The mean of two states' matrices A, whose middle eigenpair HLLEM resolves between states
     of one recovery regime. (The matrix of the mean state costs a third depth recovery and
@@ -335,7 +337,7 @@ def mean_jac(ja, jb):
             0.5 * (ja[6] + jb[6]), 0.5 * (ja[7] + jb[7]), 0.5 * (ja[8] + jb[8]))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def middle_field(ql, qr, j, l1):
     """``intermediate_field`` in moving flow, from the interface's matrix j and its middle
     eigenvalue l1. The eigenvectors are left unnormalised: HLLEM takes r (l . dq) / (l . r), in
@@ -353,7 +355,7 @@ def middle_field(ql, qr, j, l1):
     return True, l1, r, (lv[0] * dq0 + lv[1] * dq1 + lv[2] * dq2) / lr
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _cross_eigvec(j, lam):
     """(v, |v|^2): ``_eigvec`` before its normalisation."""
     r0 = (j[0] - lam, j[1], j[2])
@@ -378,7 +380,7 @@ def _cross_eigvec(j, lam):
     return v, best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def dissipation_jump(ql, qr, p):
     """The jump Rusanov's viscosity acts on: the whole jump, except at rest (both states
     without momentum), where its bed-step part (``bed_jump`` along (C*, 1, 0)) is left out.
@@ -396,7 +398,7 @@ def dissipation_jump(ql, qr, p):
     return (qr[0] - ql[0], qr[1] - ql[1], qr[2] - ql[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def dissipation_jump_of(ql, qr, hl, hr, p):
     """``dissipation_jump`` from the two states' recovered depths."""
     d0 = qr[0] - ql[0]
