@@ -15,10 +15,14 @@ limiters, sources, geometry and erosion law) arranged so that each state is reco
 - the interfaces take fluxes, depths and bounds from the rows (``_interface``); an interface
   between cells of different geometry goes through the generic ``fluctuations_fluxes``.
 
-With ``newton`` False the rows' bounds are the cubic's roots and the results are those of
-``scheme.advance`` to the bit (tests/continuum/core/test_granular_step.py); with ``newton`` True
-(what ``solve`` uses) the bounds come from Newton steps off the previous rows' bounds, provably
-outside the spectrum (``granular_cells``), and the cubic is solved only where that fails.
+With ``newton`` False the rows' bounds are the cubic's roots, the closure depths the power's,
+and the second-order friction recovers the half-step state: the results are those of
+``scheme.advance`` to the bit (tests/continuum/core/test_granular_step.py). With ``newton`` True
+(what ``solve`` uses) each of these starts from what the step already knows: the bounds are
+Newton steps off the previous rows' bounds, provably outside the spectrum (``granular_cells``;
+the cubic only where that fails), the closure depths Halley steps from the cell's previous depth
+(``granular.closure_depth``; the power where that is more than 1 % off), and the friction's
+layer at t + dt/2 is the mean of the predicted faces' rows (no recovery).
 """
 from __future__ import annotations
 

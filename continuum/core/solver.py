@@ -176,7 +176,9 @@ def solve(case: Case, progress: Callable | None = None, fused: bool = True, cubi
     Python time loop for every model: the baseline of the fused first-order shallow-water path
     and of the granular step (``granular_step``), benchmarks/fv_throughput.py. First-order shallow
     water gives the same results to the bit either way; so does the granular model with
-    ``cubic_bounds`` (eigenvalue bounds from the cubic, not Newton steps: tests/continuum/core)."""
+    ``cubic_bounds`` (eigenvalue bounds from the cubic, not Newton steps; closure depths by the
+    power, not Halley's iteration; the second-order friction's half-step state recovered, not
+    taken from the faces' rows: tests/continuum/core)."""
     from continuum.cases.solution import Solution
 
     num = case.numerics

@@ -178,7 +178,25 @@ def signal_speeds(ql, qr, p):
 @nb.njit(cache=True, error_model="numpy")
 def _eigvec(j, lam):
     """A right eigenvector of j for lam: the largest cross product of two rows of j - lam I."""
-    v, best = _cross_eigvec(j, lam)
+    r0 = (j[0] - lam, j[1], j[2])
+    r1 = (j[3], j[4] - lam, j[5])
+    r2 = (j[6], j[7], j[8] - lam)
+    best = -1.0
+    v = (0.0, 0.0, 0.0)
+    for k in range(3):
+        if k == 0:
+            x, y = r0, r1
+        elif k == 1:
+            x, y = r1, r2
+        else:
+            x, y = r2, r0
+        c0 = x[1] * y[2] - x[2] * y[1]
+        c1 = x[2] * y[0] - x[0] * y[2]
+        c2 = x[0] * y[1] - x[1] * y[0]
+        n = c0 * c0 + c1 * c1 + c2 * c2
+        if n > best:
+            best = n
+            v = (c0, c1, c2)
     n = math.sqrt(best) if best > 0.0 else 1.0
     return (v[0] / n, v[1] / n, v[2] / n)
 
@@ -340,44 +358,17 @@ def mean_jac(ja, jb):
 @nb.njit(cache=True, error_model="numpy")
 def middle_field(ql, qr, j, l1):
     """``intermediate_field`` in moving flow, from the interface's matrix j and its middle
-    eigenvalue l1. The eigenvectors are left unnormalised: HLLEM takes r (l . dq) / (l . r), in
-    which the scales of l and r cancel, and the conditioning test |l . r| >= 1e-4 |l| |r| needs
-    one square root where the unit vectors took two and six divisions."""
-    r, nr2 = _cross_eigvec(j, l1)
+    eigenvalue l1."""
+    r = _eigvec(j, l1)
     jt = (j[0], j[3], j[6], j[1], j[4], j[7], j[2], j[5], j[8])
-    lv, nl2 = _cross_eigvec(jt, l1)
+    lv = _eigvec(jt, l1)
     lr = lv[0] * r[0] + lv[1] * r[1] + lv[2] * r[2]
-    if not abs(lr) >= 1e-4 * math.sqrt(nr2 * nl2) or lr == 0.0:
+    if abs(lr) < 1e-4:
         return False, 0.0, (0.0, 0.0, 0.0), 0.0
     dq0 = qr[0] - ql[0]
     dq1 = qr[1] - ql[1]
     dq2 = qr[2] - ql[2]
     return True, l1, r, (lv[0] * dq0 + lv[1] * dq1 + lv[2] * dq2) / lr
-
-
-@nb.njit(cache=True, error_model="numpy")
-def _cross_eigvec(j, lam):
-    """(v, |v|^2): ``_eigvec`` before its normalisation."""
-    r0 = (j[0] - lam, j[1], j[2])
-    r1 = (j[3], j[4] - lam, j[5])
-    r2 = (j[6], j[7], j[8] - lam)
-    best = -1.0
-    v = (0.0, 0.0, 0.0)
-    for k in range(3):
-        if k == 0:
-            x, y = r0, r1
-        elif k == 1:
-            x, y = r1, r2
-        else:
-            x, y = r2, r0
-        c0 = x[1] * y[2] - x[2] * y[1]
-        c1 = x[2] * y[0] - x[0] * y[2]
-        c2 = x[0] * y[1] - x[1] * y[0]
-        n = c0 * c0 + c1 * c1 + c2 * c2
-        if n > best:
-            best = n
-            v = (c0, c1, c2)
-    return v, best
 
 
 @nb.njit(cache=True, error_model="numpy")
