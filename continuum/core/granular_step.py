@@ -15,16 +15,22 @@ limiters, sources, geometry and erosion law) arranged so that each state is reco
 - the interfaces take fluxes, depths and bounds from the rows (``_interface``); an interface
   between cells of different geometry goes through the generic ``fluctuations_fluxes``.
 
-With ``newton`` False the rows' bounds are the cubic's roots and the results are those of
-``scheme.advance`` to the bit (tests/continuum/core/test_granular_step.py); with ``newton`` True
-(what ``solve`` uses) the bounds come from Newton steps off the previous rows' bounds, provably
-outside the spectrum (``granular_cells``), and the cubic is solved only where that fails.
+With ``newton`` False the rows' bounds are the cubic's roots, the closure depths the power's,
+and the second-order friction recovers the half-step state: the results are those of
+``scheme.advance`` to the bit (tests/continuum/core/test_granular_step.py). With ``newton`` True
+(what ``solve`` uses) each of these starts from what the step already knows: the bounds are
+Newton steps off the previous rows' bounds, provably outside the spectrum (``granular_cells``;
+the cubic only where that fails), the closure depths Halley steps from the cell's previous depth
+(``granular.closure_depth``; the power where that is more than 1 % off), and the friction's
+layer at t + dt/2 is the mean of the predicted faces' rows (no recovery).
 """
 from __future__ import annotations
 
 import math
 
 import numba as nb
+# (the kernels divide by no quantity that can be 0, and take error_model="numpy": see the
+# docstring of continuum.models.granular)
 
 from continuum.core.reconstruction import limited_slope
 from continuum.core.riemann import (OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, path_jump_fluxes,
@@ -35,13 +41,13 @@ from continuum.models import granular_erosion as ge
 from continuum.models import granular_friction as gf
 from continuum.models import granular_waves as gw
 from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
-from continuum.models.granular import (CREEP_SPEED, P_CSTAR, P_G, P_WEPS, _inv_w, _recover, admissible, alpha_of_c,
-                                       face_speed_admissible, flux_of, from_reconstruction, ncp_integral_of,
-                                       to_reconstruction)
+from continuum.models.granular import (CREEP_SPEED, P_CSTAR, P_G, P_WEPS, _inv_w, admissible, alpha_of_c,
+                                       face_speed_admissible, flux_of, from_reconstruction, layer_speed,
+                                       ncp_integral_of, recover_near, to_reconstruction)
 from continuum.models.model_table import GRANULAR
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _row(rows, i):
     """Row i of the table (the matrix columns as 0 where the table has none: ``store_row``)."""
     if rows.shape[1] > gc.ROW_JAC:
@@ -51,12 +57,12 @@ def _row(rows, i):
             rows[i, 8], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _flux(r):
     return (r[gc.ROW_FLUX], r[gc.ROW_FLUX + 1], r[gc.ROW_FLUX + 2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _path_jump(ql, qr, rl, rr, p):
     """``riemann.path_jump_fluxes`` of the granular model from the two states' rows (the closed
     form where their regimes agree, ``granular.ncp_integral``)."""
@@ -67,7 +73,7 @@ def _path_jump(ql, qr, rl, rr, p):
             (rr[gc.ROW_FLUX + 2] - rl[gc.ROW_FLUX + 2]) + b)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _interface(solver, ql, qr, rl, rr, pl, pr, newton):
     """(D-, D+, s) of the interface (ql, qr) whose rows are rl, rr: ``fluctuations_fluxes`` with
     the fluxes, depths and eigenvalue bounds taken from the rows."""
@@ -89,7 +95,7 @@ def _interface(solver, ql, qr, rl, rr, pl, pr, newton):
     return hllem_of(ql, qr, a, sl, sr, _intermediate_field(ql, qr, rl, rr, pl, newton))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _intermediate_field(ql, qr, rl, rr, p, newton):
     """``granular_waves.intermediate_field`` from the rows: their matrices, and the middle
     eigenvalue by Newton from the one their bounds imply (tr - lo - hi) where ``newton``."""
@@ -107,23 +113,24 @@ def _intermediate_field(ql, qr, rl, rr, p, newton):
     return gw.middle_field(ql, qr, j, l1)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def fill_rows(q, rows, p, geometry, first, last):
     """Cubic-bound rows of the cells first..last-1 of q (ghosts, or every cell at the start)."""
     for i in range(first, last):
         gc.store_row(rows, i, gc.fresh_row(_load(q, i), with_geometry(p, geometry[i, 0], geometry[i, 1])))
 
 
-@nb.njit(cache=True)
-def _face_state(qf, p):
-    """(h, W, regime, 1/W, alpha, |U|) of a reconstructed face state, recovered once."""
-    h, w, regime = _recover(qf, p)
+@nb.njit(cache=True, error_model="numpy")
+def _face_state(qf, p, h_near):
+    """(h, W, regime, 1/W, alpha, |U|) of a reconstructed face state, recovered once (from the
+    depth h_near, ``granular.recover_near``)."""
+    h, w, regime = recover_near(qf, p, h_near)
     iw = _inv_w(w, p[P_WEPS])
     a = alpha_of_c(w / h, p)
-    return h, w, regime, iw, a, abs(qf[2]) * iw / a
+    return h, w, regime, iw, a, layer_speed(qf[2], iw, a)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
     """``scheme._faces`` of one cell, and the rows of its two faces (bounds from the cell's row):
     the same reconstruction, predictor and face tests (``granular.face_admissible``), with the
@@ -140,8 +147,10 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
     qr = from_reconstruction((w0[0] + s0, w0[1] + s1, w0[2] + s2), p)
     if not (admissible(ql, p) and admissible(qr, p)):
         return q0, q0, r0, r0
-    hl, wl, regime_l, iwl, al, ul = _face_state(ql, p)
-    hr, wr, regime_r, iwr, ar, ur = _face_state(qr, p)
+    # the faces' depths by Halley's iteration from the cell's (where ``newton``)
+    h_near = h0 if newton else 0.0
+    hl, wl, regime_l, iwl, al, ul = _face_state(ql, p, h_near)
+    hr, wr, regime_r, iwr, ar, ur = _face_state(qr, p, h_near)
     if not (face_speed_admissible(hl, ul, h0, regime0, u0, p) and face_speed_admissible(hr, ur, h0, regime0, u0, p)):
         return q0, q0, r0, r0
     # Hancock predictor: both faces move by the cell's own jump over dt/2, with the friction
@@ -158,15 +167,15 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
                                    p, half_dt)
     if not (admissible(ql, p) and admissible(qr, p)):
         return q0, q0, r0, r0
-    rl = gc.cell_row(ql, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
-    rr = gc.cell_row(qr, p, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+    rl = gc.cell_row(ql, p, r0[gc.ROW_LO], r0[gc.ROW_HI], hl if newton else 0.0, newton)
+    rr = gc.cell_row(qr, p, r0[gc.ROW_LO], r0[gc.ROW_HI], hr if newton else 0.0, newton)
     if not (face_speed_admissible(rl[gc.ROW_H], rl[gc.ROW_SPEED], h0, regime0, u0, p)
             and face_speed_admissible(rr[gc.ROW_H], rr[gc.ROW_SPEED], h0, regime0, u0, p)):
         return q0, q0, r0, r0
     return ql, qr, rl, rr
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux, rows, rows_new,
                      fresh, newton):
     """``scheme.advance`` for the granular model (same arguments and returns), reading the rows of
@@ -254,8 +263,17 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
         # the friction weighs the layer of the cell's row (its W and regime before the step) and
         # hands back the new state's recovery where it made it
+        # (and its depth: the recoveries' Halley steps start there where ``newton``); at second
+        # order the layer at t + dt/2 is the mean of the predicted faces' rows where ``newton``
+        # (the generic step recovers their mean state: the two differ by O(dx^2) where the flow is
+        # smooth, and are the same where the cell is not reconstructed)
+        h_near = r0[gc.ROW_H] if newton else 0.0
+        layer_half = (-1.0, -1.0, -1)
+        if second and newton:
+            layer_half = (0.5 * (rl_i[gc.ROW_H] + rr_i[gc.ROW_H]), 0.5 * (rl_i[gc.ROW_W] + rr_i[gc.ROW_W]),
+                          int(rl_i[gc.ROW_REGIME]) if rl_i[gc.ROW_REGIME] == rr_i[gc.ROW_REGIME] else -1)
         qn, lost, known, h, w, regime = gf.source_step_known(qn, q0, r0[gc.ROW_W], int(r0[gc.ROW_REGIME]),
-                                                             q_half, p_i, dt, second)
+                                                             h_near, q_half, layer_half, p_i, dt, second)
         removed += lost * p_i[P_WIDTH]
         p_new = p_i
         if evolving:
@@ -270,14 +288,14 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         if known:
             row_new = gc.row_of(qn, p_new, h, w, regime, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
         else:
-            row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton)
+            row_new = gc.cell_row(qn, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], h_near, newton)
         stored = _load(q_new, i)
         if stored[0] == qn[0] and stored[1] == qn[1] and stored[2] == qn[2]:
             gc.store_row(rows_new, i, row_new)
         else:
             # float32 storage rounded the state: the next step reads the rounded one (the new
             # state's speed check below stays on qn, as in scheme.advance)
-            gc.store_row(rows_new, i, gc.cell_row(stored, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], newton))
+            gc.store_row(rows_new, i, gc.cell_row(stored, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], h_near, newton))
         if bad < 0:
             if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
                     or not admissible(qn, p_new):

@@ -25,8 +25,10 @@ from __future__ import annotations
 import math
 
 import numba as nb
+# (the kernels divide by no quantity that can be 0, and take error_model="numpy": see the
+# docstring of continuum.models.granular)
 
-from continuum.models.granular import P_WEPS, _alphas, _inv_w, _recover, flux_of
+from continuum.models.granular import P_WEPS, _alphas, _inv_w, flux_of, layer_speed, recover_near
 from continuum.models.granular_waves import char_poly, jac_of, roots_of
 
 # columns of a cell table (rows: cells, ghosts included)
@@ -41,6 +43,7 @@ ROW_JAC = 9        # the matrix A's rows 2 and 3 (a10, a11, a12, a20, a21, a22; 
 ROW_COLUMNS = 15
 
 _EPS = 2.220446049250313e-16
+_THIRD = 1.0 / 3.0
 # the guess lies this fraction of the previous bounds' spread outside them (a step moves the
 # eigenvalues of a smooth flow by far less; a guess inside the spectrum falls back to the cubic)
 GUESS_MARGIN = 1e-3
@@ -50,7 +53,7 @@ GUESS_MARGIN = 1e-3
 NEWTON_STEPS = 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _poly(x, tr, m2, det):
     """(p(x), p'(x), bound of the rounding error of p, of p') by Horner's rule."""
     ax = abs(x)
@@ -61,22 +64,24 @@ def _poly(x, tr, m2, det):
     return pv, dv, ep, ed
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _all_real(tr, m2, det):
     """The three roots are real with a margin the cubic's own test (disc >= -1e-10 scale^2) cannot
     contradict."""
-    pp = m2 - tr * tr / 3.0
-    qq = -2.0 * tr * tr * tr / 27.0 + tr * m2 / 3.0 - det
+    # (thirds as products: a division is a long link in the row's chain of dependent operations,
+    # and the test's margin dwarfs the rounding)
+    pp = m2 - tr * tr * _THIRD
+    qq = -2.0 * tr * tr * tr * (_THIRD * _THIRD * _THIRD) + tr * m2 * _THIRD - det
     disc = -(4.0 * pp * pp * pp + 27.0 * qq * qq)
     # the cubic's scale^2 = max(|P|^1.5, |Q|)^2, without the power (a fifth of this kernel)
     return disc > 1e-8 * max(abs(pp * pp * pp), qq * qq, 1e-300)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _newton_side(x, tr, m2, det, side):
     """(ok, bound) from the guess x: side = 1 bounds the largest root from above, -1 the smallest
     from below (module docstring); ok is False where x is not provably outside the spectrum."""
-    if side * (x - tr / 3.0) <= 0.0:
+    if side * (x - tr * _THIRD) <= 0.0:       # (an ulp off the inflection: p' < 0 there, refused)
         return False, x
     for k in range(NEWTON_STEPS):
         pv, dv, ep, ed = _poly(x, tr, m2, det)
@@ -89,7 +94,7 @@ def _newton_side(x, tr, m2, det, side):
     return True, x + side * 4.0 * _EPS * abs(x)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def newton_bounds(tr, m2, det, lo_guess, hi_guess):
     """(ok, lower bound of the smallest root, upper bound of the largest) by Newton steps from
     guesses below / above the spectrum; ok is False where the cubic must decide."""
@@ -102,7 +107,7 @@ def newton_bounds(tr, m2, det, lo_guess, hi_guess):
     return ok_lo, lo, hi
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bounds(tr, m2, det, lo_prev, hi_prev, newton):
     """(lower, upper) eigenvalue bounds: Newton from just outside the previous bounds where
     ``newton`` and provable, else the cubic's extreme roots (what the generic step uses)."""
@@ -115,16 +120,18 @@ def bounds(tr, m2, det, lo_prev, hi_prev, newton):
     return l0, l2
 
 
-@nb.njit(cache=True)
-def cell_row(q, p, lo_prev, hi_prev, newton):
+@nb.njit(cache=True, error_model="numpy")
+def cell_row(q, p, lo_prev, hi_prev, h_near, newton):
     """(h, W, regime, F0, F1, F2, eigenvalue lower bound, upper bound, |U|, A's rows 2 and 3) of
     the state q, the quantities the step uses, each to the bit as the model's own kernels compute
-    it (``flux``, ``signal_speeds``, ``face_admissible``, ``_jac``) where ``newton`` is False."""
-    h, w, regime = _recover(q, p)
+    it (``flux``, ``signal_speeds``, ``face_admissible``, ``_jac``) where ``newton`` is False
+    (h_near then 0). h_near > 0: a depth close to q's, the start of the closure depth's Halley
+    steps (``granular.recover_near``)."""
+    h, w, regime = recover_near(q, p, h_near)
     return row_of(q, p, h, w, regime, lo_prev, hi_prev, newton)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def row_of(q, p, h, w, regime, lo_prev, hi_prev, newton):
     """``cell_row`` of a state whose recovery (h, W, regime) on p is known."""
     a_flux, a_jac, slope = _alphas(w / h, p)
@@ -133,18 +140,18 @@ def row_of(q, p, h, w, regime, lo_prev, hi_prev, newton):
     j = jac_of(q, p, h, w, regime, iw, a_jac, slope)
     tr, m2, det = char_poly(j)
     lo, hi = bounds(tr, m2, det, lo_prev, hi_prev, newton)
-    return (h, w, float(regime), f[0], f[1], f[2], lo, hi, abs(q[2]) * iw / a_flux,
+    return (h, w, float(regime), f[0], f[1], f[2], lo, hi, layer_speed(q[2], iw, a_flux),
             j[3], j[4], j[5], j[6], j[7], j[8])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def row_matrix(r):
     """The matrix A of a row, as the 9-tuple ``granular_waves`` takes."""
     return (0.0, 0.0, 1.0, r[ROW_JAC], r[ROW_JAC + 1], r[ROW_JAC + 2], r[ROW_JAC + 3], r[ROW_JAC + 4],
             r[ROW_JAC + 5])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def middle_eigenvalue(j, guess, newton):
     """(real, middle eigenvalue) of the matrix j: Newton iterations from ``guess`` where
     ``newton``, accepted once a step is below 1e-12 of the eigenvalues' scale at a point where
@@ -166,7 +173,7 @@ def middle_eigenvalue(j, guess, newton):
     return real, l1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def store_row(rows, i, r):
     """Row i of the table rows, as many columns as it has (ROW_JAC without the matrix: only HLLEM
     reads it, and at 1e6 cells the table's memory traffic is a third of the step)."""
@@ -174,8 +181,8 @@ def store_row(rows, i, r):
         rows[i, k] = r[k]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def fresh_row(q, p):
     """``cell_row`` with the cubic's bounds (no previous row to start from)."""
-    return cell_row(q, p, 0.0, 0.0, False)
+    return cell_row(q, p, 0.0, 0.0, 0.0, False)
 
