@@ -3,7 +3,7 @@
 The static-bed surface z_s(x, t) >= z_rigid(x) is the floor of the flowing layer: it sits in
 the cell's geometry slot (P_GEOMETRY, where the rigid base sits without the law), so the depth
 recovery caps the flowing depth at eta - z_s and the Riemann solvers treat a step of z_s
-between two cells as they treat a rigid-base step (``granular.geometry_states``). Erosion does not
+between two cells as they treat a rigid-base step (``granular_geometry.geometry_states``). Erosion does not
 touch the state Q: the bed is already counted in Q = (C h + C* z_b, h + z_b, alpha C h U), so
 moving the interface conserves the solids (Q1), the mixture (Q2) and the momentum (Q3)
 exactly; the grains it mobilises start at rest (momentum shared with more solids: U drops). The

@@ -37,6 +37,7 @@ from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry  # noqa
 from continuum.models import granular_waves as gw
 
 from continuum.models import granular_erosion as ge
+from continuum.models import granular_geometry as gg
 from continuum.models import granular_friction as gf
 from continuum.models import shallow_water as sw
 
@@ -157,7 +158,7 @@ def hydrostatic_states(model, ql, qr, pl, pr):
     if model == SHALLOW_WATER:
         return sw.hydrostatic_states(ql, qr, pl, pr)
     if model == GRANULAR:
-        return gr.geometry_states(ql, qr, pl, pr)
+        return gg.geometry_states(ql, qr, pl, pr)
     return False, ql, qr, pl[P_WIDTH], pl[P_GEOMETRY], _ZERO, _ZERO
 
 

@@ -142,6 +142,7 @@ def test_static_step_thrust_is_the_fixed_q_path_integral(eta, m):
     path integral of g (h^2/2) dC as the bed rises from its own z_s to z* at fixed Q, summed on
     a fine grid of bed levels (C and h from the recovery at each level)."""
     from continuum.models import granular as gr
+    from continuum.models import granular_geometry as gg
     from continuum.models.geometry import with_geometry
 
     case = erodible_dam_break()
@@ -149,7 +150,7 @@ def test_static_step_thrust_is_the_fixed_q_path_integral(eta, m):
     cs = p[gr.P_CSTAR]
     z_own, z_star = 0.988, 1.1547
     q = (cs * eta - m, eta, 0.05)             # Q1 = C* Q2 - M; moving (compact unless M is large)
-    _, (_, _, thrust) = gr._above_static_step(q, with_geometry(p, 1.0, z_own), with_geometry(p, 1.0, z_star))
+    _, (_, _, thrust) = gg._above_static_step(q, with_geometry(p, 1.0, z_own), with_geometry(p, 1.0, z_star))
     z = np.linspace(z_own, z_star, 200_001)
     h = np.empty_like(z)
     c = np.empty_like(z)
