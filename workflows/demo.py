@@ -52,6 +52,18 @@ def granular_cases() -> list[Path]:
     return found or sorted(CASES.glob("granular_*.toml"))
 
 
+def fixed_start_angle(case_toml: Path) -> float | None:
+    """The static angle a case fixes (``[parameters] phi_start``, deg), if any. Such a case (the
+    hysteresis dam break: phi_start 25 deg against its own phi 20 deg) is a test of the model's
+    friction law with its own angles: with a calibrated closure's phi (27 deg for the demo's
+    campaign) its start angle would lie below the dynamic one, which the model refuses. The demo
+    leaves it to `granflow continuum verify`, which runs it with its own angles."""
+    import tomllib
+
+    value = tomllib.loads(Path(case_toml).read_text()).get("parameters", {}).get("phi_start")
+    return float(value) if value else None
+
+
 def case_diameter(case_toml: Path) -> tuple[float, str] | None:
     """The grain diameter a continuum case declares (inline ``[closure] d`` or ``[parameters] d``), if any."""
     import tomllib
@@ -138,6 +150,14 @@ def run_continuum(closure: Path, out: Path, quick: bool, log: Callable[[str], No
         dest = out / case.stem
         if (dest / "solution.h5").exists():
             log(f"continuum {case.stem}: solution exists, skipped")
+            continue
+        if with_closure and fixed_start_angle(case) is not None:
+            why = (f"{case.stem}: not run with the calibrated closure: it fixes phi_start = "
+                   f"{fixed_start_angle(case):g} deg against its own phi (a test of the friction law, which "
+                   "`granflow continuum verify` runs with its own angles)")
+            log(f"continuum {why}")
+            with note.open("a") as fh:
+                fh.write(f"\n**Skipped:** {why}\n")
             continue
         if with_closure:
             check_closure_matches_case(closure, case)

@@ -69,3 +69,14 @@ def test_quick_demo_end_to_end(tmp_path, capsys):
     # A second demo resumes: every DEM job is skipped.
     assert main(["demo", "--quick", "--out", str(out)]) == 0
     assert "3 already finished, 0 to run" in capsys.readouterr().err
+
+
+def test_the_demo_leaves_cases_with_their_own_start_angle_to_verify():
+    # the hysteresis dam break fixes phi_start = 25 deg against its own phi = 20 deg; the demo's
+    # calibrated phi (27 deg) would put the start angle below the dynamic one, which the model refuses
+    from workflows.demo import CASES, fixed_start_angle, granular_cases
+
+    fixed = {c.stem: fixed_start_angle(c) for c in granular_cases()}
+    assert fixed["granular_dam_break_hysteresis"] == 25.0
+    assert fixed["granular_dam_break"] is None and fixed["granular_dam_break_erodible"] is None
+    assert fixed_start_angle(CASES / "granular_pile_between_angles.toml") == 25.0
