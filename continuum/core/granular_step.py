@@ -279,7 +279,7 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         if evolving:
             # the erosion law's static bed; grains its deposition rate buries stop (Q3 may drop)
             z_new, q3_new = ge.bed_update(qn, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx,
-                                          geometry[i, FIELD_FLOOR])
+                                          geometry[i, FIELD_FLOOR], geometry[i - 1, 1], geometry[i + 1, 1])
             known = known and z_new == p_i[P_GEOMETRY] and q3_new == qn[2]
             qn = (qn[0], qn[1], q3_new)
             geometry[i, EVOLVING_FIELD] = z_new

@@ -271,7 +271,7 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
             # column 3 its new value (the solver copies it to column 1 when it accepts the step);
             # grains it buries stop, so it may lower Q3
             z_new, q3_new = mt.bed_update(model, qn, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx,
-                                          geometry[i, FIELD_FLOOR])
+                                          geometry[i, FIELD_FLOOR], geometry[i - 1, 1], geometry[i + 1, 1])
             qn = (qn[0], qn[1], q3_new)
             geometry[i, EVOLVING_FIELD] = z_new
             p_new = mt.with_geometry(p, geometry[i, 0], z_new)

@@ -11,25 +11,28 @@ deposition rate is the one exception: grains it buries leave the flow with their
 
 Law (docs/granular-model.md, "Erosion and deposition"), per cell and step, after the friction:
 
-- **erosion** under a moving layer: the driving force per unit weight of the column above the
-  bed along the motion, s = sign(U) (g_x/g - d eta/dx) (the surface slope, centred over the
-  cell's neighbours at the start of the step, plus gravity along an inclined plane), is
-  weighed against the static friction of the bed, mu_s = sin(phi_start):
+- **erosion** under a moving layer: the surface slope along the motion,
+  s = sign(U) (g_x/g - d eta/dx) (centred over the cell's neighbours at the start of the step,
+  plus an inclined plane's), is weighed against the static friction of the bed,
+  mu_s = sin(phi_start), both as gravity along the surface, S(s) = s / sqrt(1 + s^2)
+  (``along_surface``; the threshold stays the model's slope at rest, s = mu_s):
 
-      dz_s/dt = -v_e max(s - mu_s, 0)
+      dz_s/dt = -v_e max(S(s) - S(mu_s), 0)
 
   (v_e = ``erosion_speed`` [m/s]), explicit, clipped at the rigid base;
 - **deposition rate** under a moving layer whose drive is below its dynamic friction
   mu = sin(phi) (it decelerates):
 
-      dz_s/dt = v_d max(mu - s, 0)
+      dz_s/dt = v_d max(S(mu) - S(s), 0)
 
   (v_d = ``deposition_speed`` [m/s], 0: off); the grains it buries stop, so the layer above
   keeps its velocity and Q3 drops by the buried share (momentum passed to the bed);
 - **deposition** by the closure: where the closure's flowing layer is shallower than the column
   above z_s (z_b > z_s), the material below it is static: z_s rises to z_b; a cell at rest (its
   momentum friction brought to zero, or never moving) re-forms the static bed under its
-  resting layer, z_s = eta - h_r; z_s never lies above eta - h_r.
+  resting layer, z_s = eta - h_r; z_s never lies above eta - h_r;
+- **a stable static bed**: z_s never lies more than dx sin(phi_start) above either neighbour's
+  bed (the slope the model's surface holds at rest); the grains above fail and join the layer.
 """
 from __future__ import annotations
 
@@ -50,30 +53,44 @@ from continuum.models.granular import (
 
 
 @nb.njit(cache=True)
-def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor):
+def along_surface(slope):
+    """sin(theta) of a surface of slope tan(theta) = ``slope``: gravity along it per unit weight.
+    The shallow model's drive, the slope itself, is its small-slope form and grows without bound
+    at a face; bounded by 1, the erosion rate stays finite where the surface jumps, so the
+    eroded depth converges with the grid instead of growing like 1/dx at a discontinuity."""
+    return slope / (1.0 + slope * slope) ** 0.5
+
+
+@nb.njit(cache=True)
+def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     """(z_s, Q3) after one step: q_new the cell after the friction and arrest, q_minus / q_plus
-    its neighbours at the start of the step (their surfaces give the slope); p carries the
-    cell's current z_s; floor = z_rigid. Q3 changes only where the deposition rate buries part
-    of the flowing layer: the buried grains stop, so the layer keeps its velocity, not its
-    momentum."""
+    its neighbours at the start of the step (their surfaces give the slope) and z_minus / z_plus
+    their static beds; p carries the cell's current z_s; floor = z_rigid. Q3 changes only where
+    the deposition rate buries part of the flowing layer: the buried grains stop, so the layer
+    keeps its velocity, not its momentum."""
     z = p[P_GEOMETRY]
     top = q_new[1] - p[P_HREST]          # the static bed lies below the resting layer
+    # the static bed holds no face steeper than its static friction (the model's surface at rest
+    # holds up to the slope sin phi_start): grains above that slope from either neighbour's bed
+    # fail and join the layer. Without this, one cell's bed could sink below its neighbours'
+    # (a pit with vertical walls, which the centred drive cannot see) and run away.
+    stable = min(z_minus, z_plus) + dx * p[P_SINPHI_S]
     if q_new[2] == 0.0:
-        return max(floor, top), 0.0      # at rest: the static bed re-forms under the resting layer
+        return max(floor, min(top, stable)), 0.0   # at rest: the static bed re-forms under the resting layer
     h, w, regime = _recover(q_new, p)
     z_b = q_new[1] - h
     z_new = z
     s = 1.0 if q_new[2] > 0.0 else -1.0
     drive = s * (p[P_GX] / p[P_G] - (q_plus[1] - q_minus[1]) / (2.0 * dx))
-    excess = drive - p[P_SINPHI_S]
-    deficit = p[P_SINPHI] - drive
+    excess = along_surface(drive) - along_surface(p[P_SINPHI_S])
+    deficit = along_surface(p[P_SINPHI]) - along_surface(drive)
     if excess > 0.0:
         z_new = z - dt * p[P_EROSION_SPEED] * excess
     elif deficit > 0.0:
         z_new = z + dt * p[P_DEPOSITION_SPEED] * deficit
     if z_b > z:
         z_new = max(z_new, z_b)          # the closure's layer does not reach z_s: deposition
-    z_new = max(floor, min(z_new, top))
+    z_new = max(floor, min(z_new, top, stable))
     if z_new <= z_b or z_new <= z:
         return z_new, q_new[2]
     # the rate buried the lowest part of the flowing layer: its grains stop on the bed and take

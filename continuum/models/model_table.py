@@ -18,7 +18,7 @@ field*, thrust_l, thrust_r), the interface states and geometry the Riemann solve
 bed, width and rigid-base steps); to_reconstruction(q, p) / from_reconstruction(w, p);
 admissible(q, p) -> bool; face_admissible(qf, q0, p) -> bool; source_step(q, q_old, q_half, p, dt, second) -> (q_new, volume removed);
 predictor_source(q_before, q_after, p, dt) -> a predicted face state with the stiff source;
-bed_update(q_new, q_minus, q_plus, p, dt, dx, floor) -> (the cell's evolving geometry field, its Q3) after a step
+bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus) -> (the cell's evolving geometry field, its Q3) after a step
 (granular erosion/deposition: the static-bed surface; only where the core carries the field);
 jacobian(q, p, a) fills a 3x3 array (off the hot path).
 
@@ -238,11 +238,11 @@ def on_neighbour_geometry(model, q, p_from, p_to):
 
 
 @nb.njit(cache=True)
-def bed_update(model, q_new, q_minus, q_plus, p, dt, dx, floor):
+def bed_update(model, q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     """(the cell's geometry field (P_GEOMETRY), its Q3) after a step whose new state is q_new,
     with the neighbours q_minus, q_plus at the start of the step (granular: the static-bed
     surface of the erosion law, never below floor, the rigid base, and the momentum the layer
     keeps where its deposition rate buries grains); other models keep both."""
     if model == GRANULAR:
-        return ge.bed_update(q_new, q_minus, q_plus, p, dt, dx, floor)
+        return ge.bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus)
     return p[P_GEOMETRY], q_new[2]

@@ -109,7 +109,7 @@ for _o in (1, 2):
          "change_largest_body_speed_m_s", "change_kinetic_rest_from_s", "change_deposit_slope_deg"])
     _INDEPENDENT[f"deposition_order{_o}"] = (
         f"Dam break with start/stop hysteresis and a deposition rate (cases/granular_dam_break_hysteresis.toml, "
-        f"HLLEM order {_o}, 15 s): the deposit's slope [deg] against the surface angles between which it must lie "
+        f"HLLEM order {_o}, 15 s): the deposit's slope [deg] against the surface angles between which the issue asks it to lie "
         "(the friction is sin(angle): at rest up to tan(slope) = sin(phi_start), decelerating below "
         "tan(slope) = sin(phi)), against the deposition rate, the static angle and the regularisation; the time "
         "after which the kinetic energy stays below 1e-4 of its peak [s], the peak speed over all cells and of the "
@@ -132,12 +132,14 @@ def _independent_parts(out: Path, independent: dict) -> list[str]:
                  "the dam break by less than 10 %, but the rigid base and max_flow_depth decide its erosion depth, "
                  "peak speed and time to rest (the flowing layer reaches down to whichever bounds it). With the "
                  "law (the erodible dam break) the erosion rate sets the flowing depth: max_flow_depth and an "
-                 "unreached rigid base change nothing; see the erosion tables for the rows that pass and the one "
-                 "that does not (docs/granular-model.md). With start/stop hysteresis, a deposition rate and a "
-                 "depth-dependent dynamic friction (the hysteresis dam break) the deposit lies between the two "
-                 "surface angles unless the deposition rate is slow (v_d of 1-3 m/s) or the resting layer is "
-                 "10 grains thick; a 0.1-grain resting layer throws its front tip at many m/s while the flowing "
-                 "body does not move. The shape-factor law alpha(C) reproduces the former alpha_cu = 1 "
+                 "unreached rigid base change nothing, and since the static bed holds no face steeper than "
+                 "its start angle (no single-cell pits) a resting layer 10 times thicker or thinner and "
+                 "rest_dilation move the erosion, the peak speed, the time to rest and the deposit by less "
+                 "than 10 % (the erosion tables). With start/stop hysteresis, a deposition rate and a "
+                 "depth-dependent dynamic friction (the hysteresis dam break) the deposit does not reach the "
+                 "band between the two surface angles: the wedge the stable bed mobilises overshoots, and the "
+                 "deposition rate raises its slope from 11 to at most 15 deg (docs/granular-model.md). "
+                 "The shape-factor law alpha(C) reproduces the former alpha_cu = 1 "
                  "pin: the collapse's moving cells stay within about 1e-9 of C*, where alpha(C) = 1; a "
                  "closure with a constant alpha_cu below 1 dilates the compact column and does not stop.\n")
     return parts

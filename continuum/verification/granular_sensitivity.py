@@ -66,7 +66,7 @@ EROSION_VARIANTS = (
     ("max_flow_depth x 10 (100 m)", {"max_flow_depth": 100.0}),
     ("no rigid base", {"rigid_base": -1e30}),
     ("rigid base at -1 m", {"rigid_base": -1.0}),
-    ("rigid base at 0.9 m (reached)", {"rigid_base": 0.9}),
+    ("rigid base at 0.97 m (reached)", {"rigid_base": 0.97}),
 )
 # the erodible dam break of a material with start/stop hysteresis (phi 20, phi_start 25 deg) and a
 # deposition rate (cases/granular_dam_break_hysteresis.toml): the deposit against the rate v_d and
