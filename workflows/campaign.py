@@ -7,6 +7,7 @@ A campaign is data (TOML)::
     base  = "../scenes/scaled-small.toml"   # a scene file, relative to this file (optional)
     mode  = "grid"                          # grid: every combination; zip: the i-th values together
     ranks = 1                               # MPI ranks per job (LAMMPS domain decomposition)
+    verdicts_done = ["arrested"]            # optional: run verdicts that are the job's result
 
     [base]                                  # optional overrides of the base scene (scene layout)
     run = { flow_time = 2.0 }
@@ -60,6 +61,8 @@ __all__ = ["Campaign", "CampaignError", "CampaignRun", "EXECUTORS", "job_state",
 
 FORMAT = "granflow.campaign/1"
 MODES = ("grid", "zip")
+# run verdicts a campaign may take as a job's result (the others are failures to measure)
+VERDICTS_DONE = ("arrested", "accelerating", "decelerating", "not_steady")
 RUN_OPTIONS = {"max_wall_time": float}          # [run] of a campaign file: per-job limits
 ANALYSIS_OPTIONS = {"blocks": int, "velocity_threshold": float, "surface_fraction": float,
                     "plateau_tolerance": float, "bin_width": float, "c_star": float}
@@ -102,6 +105,9 @@ class Campaign:
     ranks: int = 1
     analysis: dict = field(default_factory=dict)
     max_wall_time: float | None = None   # s per job ([run] max_wall_time); None: no limit
+    # run verdicts besides "steady" that finish a job as done: the verdict is the measurement (a
+    # slope scan's arrested layers) and there is no flow to sample or analyse
+    verdicts_done: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -129,6 +135,10 @@ class Campaign:
             if key not in ANALYSIS_OPTIONS:
                 raise CampaignError(f"analysis.{key} is not a valid option. Please choose one of "
                                     + ", ".join(ANALYSIS_OPTIONS))
+        bad = [v for v in self.verdicts_done if v not in VERDICTS_DONE]
+        if not isinstance(self.verdicts_done, tuple) or bad:
+            raise CampaignError(f"campaign.verdicts_done = {list(self.verdicts_done)!r} is not allowed: expected a "
+                                "list of run verdicts among " + ", ".join(VERDICTS_DONE))
         if self.max_wall_time is not None and (isinstance(self.max_wall_time, bool) or not
                                                isinstance(self.max_wall_time, (int, float)) or
                                                not self.max_wall_time > 0):
@@ -161,12 +171,15 @@ class Campaign:
                 raise CampaignError(f"campaign.base = {str(base_path)!r}: no such scene file")
             base = Scene.from_toml(base_path).to_dict()
         base = _merge(base, data.get("base", {}))
-        extra = set(head) - {"name", "mode", "ranks"}
+        extra = set(head) - {"name", "mode", "ranks", "verdicts_done"}
         if extra:
-            raise CampaignError(f"unknown key(s) {sorted(extra)} in [campaign]: expected name, base, mode, ranks")
+            raise CampaignError(f"unknown key(s) {sorted(extra)} in [campaign]: expected name, base, mode, ranks, "
+                                "verdicts_done")
+        done = head.get("verdicts_done", [])
         sweep = {k: tuple(v) if isinstance(v, list) else v for k, v in flatten(data.get("sweep", {})).items()}
         return cls(name=head.get("name", path.stem), base=base, sweep=sweep, mode=head.get("mode", "grid"),
                    ranks=head.get("ranks", 1), analysis=dict(data.get("analysis", {})),
+                   verdicts_done=tuple(done) if isinstance(done, list) else done,
                    max_wall_time=run_opts.get("max_wall_time"))
 
     def points(self) -> list[dict]:
@@ -227,7 +240,8 @@ def prepare(campaign: Campaign, out: Path) -> list[Path]:
     points = {s.id: p for s, p in zip(scenes, campaign.points())} if len(scenes) == len(campaign.points()) else {}
     meta = {"format": FORMAT, "name": campaign.name, "mode": campaign.mode, "ranks": campaign.ranks,
             "sweep": {k: list(v) for k, v in campaign.sweep.items()}, "analysis": campaign.analysis,
-            "analysis_key": analysis_key(campaign.analysis), "max_wall_time": campaign.max_wall_time,
+            "analysis_key": analysis_key(campaign.analysis, campaign.verdicts_done),
+            "verdicts_done": list(campaign.verdicts_done), "max_wall_time": campaign.max_wall_time,
             "jobs": [s.id for s in scenes], "points": points}
     (out / CAMPAIGNS).mkdir(exist_ok=True)
     write_text(out / CAMPAIGNS / f"{_file_name(campaign.name)}.json", json.dumps(meta, indent=1))
@@ -267,7 +281,7 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
     t0 = time.time()
     out = Path(out).resolve()
     dirs = prepare(campaign, out)
-    key = analysis_key(campaign.analysis)
+    key = analysis_key(campaign.analysis, campaign.verdicts_done)
     todo, skipped = _select(dirs, key, retry_failed)
     log(f"campaign {campaign.name}: {len(dirs)} jobs, {len(skipped)} already finished, {len(todo)} to run "
         f"({executor} executor, {workers} workers, {campaign.ranks} rank(s) per job"
@@ -281,7 +295,7 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
         try:
             driver = (socket.gethostname(), os.getpid())   # queued jobs do not start once it is gone
             futures = {ex.submit(run_job, str(job), campaign.ranks, campaign.analysis, campaign.max_wall_time,
-                                 driver): job
+                                 driver, campaign.verdicts_done): job
                        for job in todo}
             pending, last = set(futures), 0.0
             while pending:

@@ -34,12 +34,12 @@ def _die_with_parent(parent: int) -> None:
         os._exit(70)
 
 
-def work(job: Path, ranks: int, analysis: dict, analysis_key: str) -> dict:
+def work(job: Path, ranks: int, analysis: dict, analysis_key: str, verdicts_done: tuple[str, ...] = ()) -> dict:
     from granflow_io import write_text
 
     t0 = time.time()
     try:
-        state = _run_and_analyse(job, ranks, analysis)
+        state = _run_and_analyse(job, ranks, analysis, verdicts_done)
     except Exception as exc:  # noqa: BLE001 -- any failure of one job is recorded, the campaign goes on
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         state = {"status": "failed", "reason": f"{type(exc).__name__}: {message}",
@@ -50,7 +50,7 @@ def work(job: Path, ranks: int, analysis: dict, analysis_key: str) -> dict:
     return state
 
 
-def _run_and_analyse(job: Path, ranks: int, analysis: dict) -> dict:
+def _run_and_analyse(job: Path, ranks: int, analysis: dict, verdicts_done: tuple[str, ...] = ()) -> dict:
     from dem.simulation.run import RunRecord, run_scene  # LAMMPS only inside the job's process
     from dem.simulation.scene import Scene
     from workflows.jobs import code_version
@@ -59,9 +59,11 @@ def _run_and_analyse(job: Path, ranks: int, analysis: dict) -> dict:
     scene = Scene.from_toml(job / "scene.toml")
     run_dir = job / "run"
     record_path = run_dir / "run.json"
-    if record_path.exists() and (run_dir / "particles.h5").exists():
-        # killed during the analysis, or only the analysis options changed: reuse the run
-        record = RunRecord(**json.loads(record_path.read_text()))
+    finished = RunRecord(**json.loads(record_path.read_text())) if record_path.exists() else None
+    if finished is not None and ((run_dir / "particles.h5").exists() or finished.verdict in verdicts_done):
+        # killed during the analysis, or only the analysis options (or the verdicts taken as
+        # results) changed: reuse the run
+        record = finished
         reused = True
     else:
         resume = (run_dir / "restart" / "state.json").exists()
@@ -72,6 +74,10 @@ def _run_and_analyse(job: Path, ranks: int, analysis: dict) -> dict:
              "steps": record.steps, "n_particles": record.n_particles, "n_frames": record.n_frames,
              "run_reused": reused, "code": code}
     if not record.particles:
+        if record.verdict in verdicts_done:
+            # the verdict is the measurement (the campaign says so): done, with nothing to analyse
+            state.update(sampled=False)
+            return state
         state.update(status="failed", reason=f"run verdict {record.verdict!r}: {record.reason}")
         return state
     _analyse(scene, run_dir, job / "analysis", analysis)
@@ -109,9 +115,11 @@ def main(argv=None) -> int:
     p.add_argument("--analysis", default="{}", help="analysis options as JSON")
     p.add_argument("--analysis-key", default="")
     p.add_argument("--parent", type=int, default=0, help="the supervisor's pid")
+    p.add_argument("--verdicts-done", default="", help="comma-separated run verdicts that finish the job as done")
     args = p.parse_args(argv)
     _die_with_parent(args.parent)
-    work(args.job.resolve(), args.ranks, json.loads(args.analysis), args.analysis_key)
+    work(args.job.resolve(), args.ranks, json.loads(args.analysis), args.analysis_key,
+         tuple(v for v in args.verdicts_done.split(",") if v))
     return 0
 
 

@@ -26,9 +26,12 @@ ROOT = Path(__file__).resolve().parents[1]
 STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
 
 
-def analysis_key(options: dict) -> str:
-    """The identity of a job's analysis: changed options mean a new analysis (not a new run)."""
-    return hashlib.sha256(json.dumps(options, sort_keys=True).encode()).hexdigest()[:12]
+def analysis_key(options: dict, verdicts_done: tuple[str, ...] = ()) -> str:
+    """The identity of a job's analysis: changed options mean a new analysis (not a new run).
+    The run verdicts a campaign takes as results (``Campaign.verdicts_done``) are part of it, so
+    jobs judged under other ones are judged again (from their run.json, not run again)."""
+    ident = {"options": options, "verdicts_done": sorted(verdicts_done)} if verdicts_done else options
+    return hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def code_version() -> dict:
@@ -72,14 +75,14 @@ def driver_alive(driver: tuple[str, int] | None) -> bool:
 
 
 def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall_time: float | None = None,
-            driver: tuple[str, int] | None = None) -> dict:
+            driver: tuple[str, int] | None = None, verdicts_done: tuple[str, ...] = ()) -> dict:
     """Run one job to its products (in a worker process). Never raises for a failing job: the
     failure is recorded in job.json and returned. A job another driver holds is left alone
     (``{"status": "claimed"}``); so is a job whose driver (host, pid) is gone by the time a
     worker takes it (``{"status": "pending"}``: stopping the driver stops the campaign)."""
     job = Path(job_dir).resolve()
     analysis = dict(analysis or {})
-    key = analysis_key(analysis)
+    key = analysis_key(analysis, verdicts_done)
     if not driver_alive(driver):
         return {"status": "pending", "job": job.name,
                 "reason": f"not started: its driver (pid {driver[1]}) has stopped"}
@@ -96,7 +99,8 @@ def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall
             fh.write(json.dumps({"start": t0, "pid": os.getpid(), "host": socket.gethostname(),
                                  "code": code_version()}) + "\n")
         argv = [sys.executable, "-m", "workflows.job_worker", str(job), "--ranks", str(ranks),
-                "--analysis", json.dumps(analysis), "--analysis-key", key, "--parent", str(os.getpid())]
+                "--analysis", json.dumps(analysis), "--analysis-key", key, "--parent", str(os.getpid()),
+                "--verdicts-done", ",".join(verdicts_done)]
         with (job / "worker.log").open("a") as log:
             # its own session and process group: a timeout kills the job's mpiexec and ranks with it
             # (a killed supervisor takes the child with it through PR_SET_PDEATHSIG, job_worker)

@@ -60,12 +60,14 @@ def ship(campaign_dir, dest, *, command: str | None = None) -> dict:
         if job_state(job)["status"] != "done":
             pending.append(jid)
             continue
-        for rel, name in PRODUCTS:
+        # a job done by its verdict alone (Campaign.verdicts_done: an arrested layer) has no analysis
+        products = PRODUCTS if job_state(job).get("sampled", True) else PRODUCTS[:3]
+        for rel, name in products:
             if not (job / rel).exists():
                 raise ValueError(f"job {jid}: {rel} is missing although job.json says done")
         out = dest / "jobs" / jid
         out.mkdir(parents=True, exist_ok=True)
-        for rel, name in PRODUCTS:
+        for rel, name in products:
             with atomic_path(out / name) as tmp:
                 shutil.copyfile(job / rel, tmp)
         shipped.append(jid)

@@ -227,9 +227,10 @@ def _profile_interval(h, y, w, best, se, i, chi2, threshold) -> list[float]:
 def stop_law_from_results(df) -> dict:
     """``fit_stop_law`` on a campaign's results table (``workflows.results.read_results``): each
     job's settled depth (scene.channel.fill_height), slope and run verdict. An arrested run has
-    no flow to sample, so `campaign run` lists it as failed with its verdict ("run verdict
-    'arrested': ..."); here its verdict is the measurement. Jobs without a verdict (killed,
-    crashed) are counted and left out."""
+    no flow to sample: the shipped scan lists its verdicts in ``[campaign] verdicts_done``, so such
+    a job is done with its verdict; a campaign without that lists it as failed ("run verdict
+    'arrested': ...") with the verdict kept, which counts here the same. Jobs without a verdict
+    (killed, crashed) are counted and left out."""
     verdict = df["verdict"].fillna("").astype(str)
     judged = verdict.isin(ARRESTED | FLOWING | {"decelerating"})
     use = df[judged]

@@ -87,3 +87,51 @@ def test_failing_job_is_recorded_and_others_complete_on_dask(campaign_file, tmp_
     assert main(["calibrate", str(out), "--include-unsteady"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "calibration needs at least 3 runs" in err and "has 1 of 2" in err
+
+
+def _arresting_campaign(path: Path, verdicts_done: str) -> Path:
+    # a tiny layer on a flat base, not sampled unless steady: its run ends "arrested"
+    from tests.workflows.conftest import TINY
+
+    path.write_text(f'[campaign]\nname = "arrest"\nbase = "{TINY}"\n{verdicts_done}\n\n[base]\n'
+                    "run = { settle_time = 0.1, tilt_time = 0.01, flow_time = 0.06, steady_window = 0.025, "
+                    "steady_windows = 2, check_interval = 0.005, sample_time = 0.005, sample_unsteady = false }\n"
+                    'channel = { base = "flat" }\nwalls = { side_walls = false }\n\n'
+                    '[sweep]\n"channel.slope" = [0.0]\n\n[analysis]\nblocks = 2\n')
+    return path
+
+
+def test_a_verdict_the_campaign_takes_as_its_result_finishes_the_job_as_done(tmp_path):
+    """An arrested layer (a real LAMMPS run) is a failed job by default, and a done one, with
+    its verdict and nothing analysed, once the campaign lists "arrested" in verdicts_done; the
+    second campaign judges the job again from its run.json without running it again, and
+    shipping it copies its scene and run records only."""
+    from workflows.ship import ship
+
+    out = tmp_path / "out"
+    first = run_campaign(Campaign.from_toml(_arresting_campaign(tmp_path / "a.toml", "")), out, workers=1,
+                         log=lambda m: None)
+    (jid, reason), = first.failed.items()
+    assert reason.startswith("run verdict 'arrested'")
+    job = out / "jobs" / jid
+    record = (job / "run" / "run.json").read_text()
+    campaign = Campaign.from_toml(_arresting_campaign(tmp_path / "b.toml", 'verdicts_done = ["arrested"]'))
+    again = run_campaign(campaign, out, workers=1, log=lambda m: None)
+    assert again.done == [jid] and not again.failed
+    state = job_state(job)
+    assert state["status"] == "done" and state["verdict"] == "arrested" and state["sampled"] is False
+    assert state["run_reused"] and (job / "run" / "run.json").read_text() == record
+    assert not (job / "analysis").exists() and _attempts(job) == 2
+    table = read_results(out)
+    assert list(table["status"]) == ["done"] and list(table["verdict"]) == ["arrested"]
+    summary = ship(out, tmp_path / "shipped")
+    assert sorted(p.name for p in (tmp_path / "shipped" / "jobs" / jid).iterdir()) == \
+        ["job.json", "run.json", "scene.toml"], summary
+
+
+def test_verdicts_done_outside_the_run_verdicts_are_refused_in_one_line(tmp_path):
+    from workflows.campaign import CampaignError
+
+    with pytest.raises(CampaignError, match=r"^campaign\.verdicts_done = \['steady'\] is not allowed: expected a "
+                                            r"list of run verdicts among arrested, accelerating"):
+        Campaign.from_toml(_arresting_campaign(tmp_path / "c.toml", 'verdicts_done = ["steady"]'))
