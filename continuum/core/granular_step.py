@@ -35,7 +35,8 @@ import numba as nb
 from continuum.core.reconstruction import limited_slope
 from continuum.core.riemann import (OSHER, RUSANOV, fluctuations_fluxes, hllem_of, osher_of, path_jump_fluxes,
                                     rusanov_of)
-from continuum.core.scheme import EVOLVING_FIELD, FIELD_FLOOR, _load, _seen_from, _store
+from continuum.core.scheme import (EVOLVING_FIELD, FIELD_FLOOR, NO_JUMP, _load, _seen_from, _store,
+                                   conservative_update)
 from continuum.models import granular_cells as gc
 from continuum.models import granular_erosion as ge
 from continuum.models import granular_friction as gf
@@ -251,15 +252,7 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         dm, dp, s = _interface(solver, qr_i, ql_next, rr_i, rl_next, p_i, p_next, newton)
         if s > smax:
             smax = s
-        if second:
-            a = _path_jump(ql_i, qr_i, rl_i, rr_i, p_i)
-            qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
-                  q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
-                  q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
-        else:
-            qn = (q0[0] - r * (dp_prev[0] + dm[0]),
-                  q0[1] - r * (dp_prev[1] + dm[1]),
-                  q0[2] - r * (dp_prev[2] + dm[2]))
+        qn = conservative_update(q0, r, dp_prev, dm, _path_jump(ql_i, qr_i, rl_i, rr_i, p_i) if second else NO_JUMP)
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
         # the friction weighs the layer of the cell's row (its W and regime before the step) and
         # hands back the new state's recovery where it made it

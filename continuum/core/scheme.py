@@ -56,6 +56,19 @@ def _store(a, i, q):
     a[i, 2] = q[2]
 
 
+NO_JUMP = (0.0, 0.0, 0.0)   # a first-order cell: constant, no jump across itself
+
+
+@nb.njit(cache=True)
+def conservative_update(q0, r, dp_prev, dm, a):
+    """The cell's state after the step's fluctuations, before its sources: q0 - (dt/dx) (D+ of
+    its left interface + D- of its right one + a, the path jump across the cell's own
+    reconstruction at second order; NO_JUMP at first, which leaves the sums as they were)."""
+    return (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
+            q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
+            q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
+
+
 @nb.njit(cache=True)
 def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right, mask_right, momentum):
     """Fill ghost cells for transmissive, wall, periodic or inflow boundaries.
@@ -251,15 +264,8 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
         dm, dp, s = fluctuations_fluxes(solver, model, qr_i, ql_next, f_r, f_next, p_i, p_next)
         if s > smax:
             smax = s
-        if second:
-            a = path_jump_fluxes(model, ql_i, qr_i, f_l, f_r, p_i)
-            qn = (q0[0] - r * (dp_prev[0] + dm[0] + a[0]),
-                  q0[1] - r * (dp_prev[1] + dm[1] + a[1]),
-                  q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
-        else:
-            qn = (q0[0] - r * (dp_prev[0] + dm[0]),
-                  q0[1] - r * (dp_prev[1] + dm[1]),
-                  q0[2] - r * (dp_prev[2] + dm[2]))
+        qn = conservative_update(q0, r, dp_prev, dm, path_jump_fluxes(model, ql_i, qr_i, f_l, f_r, p_i) if second
+                                 else NO_JUMP)
         # the stiff source at second order in time: friction from the cell at t + dt/2
         # (the mean of its predicted faces), see the model's source_step
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
