@@ -92,7 +92,8 @@ def _provenance(src: Path, meta: dict, table, command: str | None, summary: dict
         values = points.get(r["job"]) or {}
         rows.append(f"| {r['job']} | {_fmt_values(values)} | {r.get('verdict')} | {r.get('n_particles')} | "
                     f"{_num(r.get('simulated_time'))} | {_num(r.get('wall_time'))} | {_run_commit(src, r['job'])} |")
-    dirty = _git("status", "--porcelain")
+    # the code's state, not the data being shipped (this very folder is rewritten as we go)
+    dirty = _git("status", "--porcelain", "--", ".", ":(exclude)data")
     uname = platform.uname()
     return "\n".join([
         f"# Provenance of the shipped campaign `{meta.get('name')}`",
