@@ -36,6 +36,10 @@ from scipy import stats
 LEVEL = 0.95             # two-sided level of every interval
 VARIES = 0.05            # a variable varies when its relative range exceeds 5 %
 QUADRATIC_MIN_WIDTHS = 5  # distinct widths needed before the (d/W)^2 term is fitted
+# the law is rejected by the data when its chi^2 (the runs' own standard errors as weights) is
+# this improbable: its intervals, scaled by the reduced chi^2, would still be reported, but they
+# describe a form the runs do not follow
+REJECT_P = 1e-3
 
 
 def _distinct(x: np.ndarray, rel: float = 1e-6) -> int:
@@ -90,7 +94,9 @@ def fit_ratio(ratio, ratio_stderr, width_over_d, h_over_d=None, wall_friction=No
     cannot support the law), ``parameters`` (value, stderr, interval), ``covariance``,
     ``dof``, ``r_inf`` and ``at_target`` (value, stderr, confidence and prediction
     intervals), ``extrapolation`` (whether the target lies outside the sampled
-    widths and depths, and by what factor), ``residuals`` and ``reduced_chi2``.
+    widths and depths, and by what factor), ``residuals``, ``reduced_chi2`` and, with
+    standard errors, the chi^2's ``p_value`` and ``rejected`` (p below REJECT_P: the runs do
+    not follow the law's form, whatever its scaled intervals say).
     """
     y = np.asarray(ratio, float)
     w = np.asarray(width_over_d, float)
@@ -132,8 +138,10 @@ def fit_ratio(ratio, ratio_stderr, width_over_d, h_over_d=None, wall_friction=No
         if name.startswith("b_d_over_W"):
             x_inf[k] = 0.0
     typical_var = float(np.median(sigma ** 2)) * s2 if sigma is not None else s2
+    p_fit = float(stats.chi2.sf(chi2, dof)) if sigma is not None else None
     out.update({"converged": True, "dof": int(dof), "t_quantile": t, "parameters": params,
                 "covariance": cov.tolist(), "reduced_chi2": s2 if sigma is not None else None,
+                "p_value": p_fit, "rejected": p_fit is not None and p_fit < REJECT_P,
                 "residuals": resid.tolist(), "rms_residual": float(np.sqrt(np.mean(resid ** 2))),
                 "r_inf": _at(x_inf, coef, cov, t, typical_var),
                 "at_target": _at(x0, coef, cov, t, typical_var)})

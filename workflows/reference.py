@@ -66,6 +66,7 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
     md += [f"Shipped data, not recomputed here: {len(df)} finished jobs in `{_rel(Path(data_dir), ROOT)}` "
            f"(provenance: `{_rel(prov, ROOT)}`).", ""]
     f = fits(df)
+    ws = width_series(df)
     md += ["| quantity | thesis (10 cm, 133 d) | reference campaign at 133 d | 95 % interval | W -> infinity | "
            "difference |", "|---|---|---|---|---|---|"]
     for r in ("r_h", "r_U", "r_C"):
@@ -79,10 +80,16 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
         far = (ext.get("factor") or {}).get("width_over_d", 1.0)
         # until the campaign reaches 133 d the value there is the law's extrapolation: say how far
         where = f" (extrapolated {far:.1f} x beyond the widest run)" if ext.get("outside") else ""
+        if fit.get("rejected"):
+            # a form the runs do not follow: its value at the target is not a measurement, say so
+            # beside the widest run's own value
+            widest = ws.iloc[-1]
+            where += (f"; **law rejected by the runs** (reduced chi^2 {fit['reduced_chi2']:.3g}, "
+                      f"p = {fit['p_value']:.1g}); widest run {widest['scene.channel.width']:.0f} d: "
+                      f"{widest[r]:.3g} +- {widest[f'{r}_stderr']:.2g}")
         md.append(f"| {r} | {THESIS[r]} | {at['value']:.3g} +- {at['stderr']:.2g}{where} | "
                   f"[{at['confidence_interval'][0]:.3g}, {at['confidence_interval'][1]:.3g}] | "
                   f"{ri['value']:.3g} | {diff:+.2g} ({diff / THESIS[r]:+.0%}) |")
-    ws = width_series(df)
     wide = ws.iloc[-1]
     for key, label in (("L_v", "velocity"), ("L_c", "concentration")):
         if key in df:
@@ -92,6 +99,16 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
             md.append(f"| wall influence ({label}) | about {THESIS[key]:.0f} d | {shown} at "
                       f"{wide['scene.channel.width']:.0f} d | | | |")
     md.append("")
+    rejected = [r for r in ("r_h", "r_U", "r_C") if f[r].get("converged") and f[r].get("rejected")]
+    if rejected:
+        fr = ws["Fr"].to_numpy(float) if "Fr" in ws else np.array([np.nan])
+        worst = {r: max(abs(v) for v in f[r]["residuals"]) for r in rejected}
+        md += [f"The law in d/W is rejected by the runs for {', '.join(rejected)} (chi^2 with the runs' block "
+               "standard errors, p < 1e-3): its value at 133 d is not a measurement. The block errors are "
+               "sampling errors only, and the series also changes the Froude number with the width "
+               f"(Fr {np.nanmin(fr):.2f} to {np.nanmax(fr):.2f}: each width runs at the slope where it is "
+               "steady), which a law in d/W alone cannot absorb. Largest residuals: "
+               + ", ".join(f"{r} {worst[r]:.2g}" for r in rejected) + ".", ""]
     md += _width_table(ws)
     md += _slope_note(ws)
     md += _sensitivity(df)

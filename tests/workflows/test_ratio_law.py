@@ -75,3 +75,25 @@ def test_depth_term_joins_when_the_depth_varies():
     assert fit["terms"] == ["r_inf", "b_d_over_W", "b_h_over_d"]
     assert fit["parameters"]["b_h_over_d"]["value"] == pytest.approx(0.01, abs=1e-9)
     assert fit["at_target"]["value"] == pytest.approx(1.3 + 2.0 / 133.0, abs=1e-9)
+
+
+def test_chi2_p_value_matches_scipy_and_rejects_a_law_the_runs_do_not_follow():
+    # runs from the law with their true errors: the chi^2 test rejects about REJECT_P of seeds
+    # (here none of 200); runs from a log law in W (never levels off) at the same errors: every seed
+    from scipy import stats
+
+    from workflows.ratio_law import REJECT_P
+
+    sigma = np.full(WIDTHS.size, 0.005)
+    rejected_law, rejected_log = 0, 0
+    for seed in range(200):
+        rng = np.random.default_rng(seed)
+        fit = fit_ratio(_law(WIDTHS, 1.35, 1.5, -6.0) + rng.normal(0, sigma), sigma, WIDTHS, target_width_over_d=133.0)
+        chi2 = float(np.sum((np.asarray(fit["residuals"]) / sigma) ** 2))
+        assert fit["p_value"] == pytest.approx(stats.chi2.sf(chi2, fit["dof"]), rel=1e-12)
+        rejected_law += fit["rejected"]
+        log = 1.0 + 0.3 * np.log(WIDTHS / 10.0) + rng.normal(0, sigma)
+        rejected_log += fit_ratio(log, sigma, WIDTHS, target_width_over_d=133.0)["rejected"]
+    assert REJECT_P == 1e-3 and rejected_law <= 2 and rejected_log == 200
+    # without standard errors there is no chi^2 to test
+    assert fit_ratio(_law(WIDTHS, 1.35, 1.5, 0.0), None, WIDTHS, target_width_over_d=133.0)["rejected"] is False
