@@ -58,7 +58,8 @@ def _mode(x: np.ndarray) -> float:
 
 
 def design(width_over_d, h_over_d=None, wall_friction=None, *, target_width_over_d: float,
-           target_h_over_d: float | None = None, target_wall_friction: float | None = None):
+           target_h_over_d: float | None = None, target_wall_friction: float | None = None,
+           froude=None, target_froude: float | None = None):
     """Regressor columns, their names and the target row, for what the campaign varied."""
     w = np.asarray(width_over_d, float)
     cols, names, target = [np.ones(w.size)], ["r_inf"], [1.0]
@@ -82,10 +83,20 @@ def design(width_over_d, h_over_d=None, wall_friction=None, *, target_width_over
         cols.append(mw - mref)
         names.append("b_wall_friction")
         target.append(0.0)
+    if froude is not None and _varies(froude):
+        # a series whose slope changes with the width (each width where it is steady) changes the
+        # Froude number with it; a term linear in Fr, centred at the target's Fr, keeps the two
+        # apart (the issue's "fit the ratios against both W/d and Fr")
+        fr = np.asarray(froude, float)
+        fref = float(np.mean(fr)) if target_froude is None else float(target_froude)
+        cols.append(fr - fref)
+        names.append("b_Fr")
+        target.append(0.0)
     return np.column_stack(cols), names, np.asarray(target)
 
 
-def fit_ratio(ratio, ratio_stderr, width_over_d, h_over_d=None, wall_friction=None, *,
+def fit_ratio(ratio, ratio_stderr, width_over_d, h_over_d=None, wall_friction=None, *, froude=None,
+              target_froude: float | None = None,
               target_width_over_d: float, target_h_over_d: float | None = None,
               target_wall_friction: float | None = None, level: float = LEVEL) -> dict:
     """Fit one ratio over the campaign's runs; its value at W -> infinity and at the target.
@@ -105,7 +116,8 @@ def fit_ratio(ratio, ratio_stderr, width_over_d, h_over_d=None, wall_friction=No
     if sigma is not None and not (np.all(np.isfinite(sigma)) and np.all(sigma > 0)):
         sigma = None
     X, names, x0 = design(w, h_over_d, wall_friction, target_width_over_d=target_width_over_d,
-                          target_h_over_d=target_h_over_d, target_wall_friction=target_wall_friction)
+                          target_h_over_d=target_h_over_d, target_wall_friction=target_wall_friction,
+                          froude=froude, target_froude=target_froude)
     p = X.shape[1]
     out: dict = {"law": " + ".join(["r_inf"] + [k.replace("b_", "b ") for k in names[1:]]),
                  "terms": names, "n": int(n), "level": level,

@@ -44,13 +44,28 @@ def width_series(df):
     return df[keep].sort_values("scene.channel.width").reset_index(drop=True)
 
 
-def fits(df, target: float = TARGET_WIDTH_OVER_D) -> dict:
+def target_froude(ws, target: float = TARGET_WIDTH_OVER_D) -> float:
+    """The Froude number the law is read at: the run at the target width's, else the widest run's."""
+    w = ws["scene.channel.width"].to_numpy(float)
+    at = np.isclose(w, target, rtol=0.02)
+    return float(ws["Fr"].to_numpy(float)[at][0] if at.any() else ws["Fr"].to_numpy(float)[np.argmax(w)])
+
+
+def fits(df, target: float = TARGET_WIDTH_OVER_D, froude: bool = True) -> dict:
+    """The ratio law over the width series; with ``froude`` (and Fr varying along the series) a
+    term linear in Fr too, read at ``target_froude``: each width runs at its own steady slope."""
     ws = width_series(df)
+    fr = ws["Fr"].to_numpy(float) if froude and "Fr" in ws else None
     out = {}
     for r in ("r_h", "r_U", "r_C"):
         se = ws[f"{r}_stderr"].to_numpy(float) if f"{r}_stderr" in ws else None
-        out[r] = ratio_law.fit_ratio(ws[r].to_numpy(float), se, ws["scene.channel.width"].to_numpy(float),
-                                     target_width_over_d=target)
+        args = (ws[r].to_numpy(float), se, ws["scene.channel.width"].to_numpy(float))
+        fit = ratio_law.fit_ratio(*args, target_width_over_d=target, froude=fr,
+                                  target_froude=target_froude(ws, target) if fr is not None else None)
+        if fr is not None and not fit["converged"]:
+            # too few widths for the Fr term as well (it needs one run more): the law in d/W
+            fit = ratio_law.fit_ratio(*args, target_width_over_d=target)
+        out[r] = fit
     return out
 
 
@@ -99,16 +114,7 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
             md.append(f"| wall influence ({label}) | about {THESIS[key]:.0f} d | {shown} at "
                       f"{wide['scene.channel.width']:.0f} d | | | |")
     md.append("")
-    rejected = [r for r in ("r_h", "r_U", "r_C") if f[r].get("converged") and f[r].get("rejected")]
-    if rejected:
-        fr = ws["Fr"].to_numpy(float) if "Fr" in ws else np.array([np.nan])
-        worst = {r: max(abs(v) for v in f[r]["residuals"]) for r in rejected}
-        md += [f"The law in d/W is rejected by the runs for {', '.join(rejected)} (chi^2 with the runs' block "
-               "standard errors, p < 1e-3): its value at 133 d is not a measurement. The block errors are "
-               "sampling errors only, and the series also changes the Froude number with the width "
-               f"(Fr {np.nanmin(fr):.2f} to {np.nanmax(fr):.2f}: each width runs at the slope where it is "
-               "steady), which a law in d/W alone cannot absorb. Largest residuals: "
-               + ", ".join(f"{r} {worst[r]:.2g}" for r in rejected) + ".", ""]
+    md += _law_note(ws, f, fits(df, froude=False))
     md += _width_table(ws)
     md += _slope_note(ws)
     md += _sensitivity(df)
@@ -126,6 +132,31 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
         md += ["Cross-width profiles of the depth-averaged velocity and concentration at each width, divided "
                "by the fitted bulk value, with the fitted wall layer (dashed):", "",
                f"![reference profiles]({_rel(prof, out)})", ""]
+    return md
+
+
+def _law_note(ws, f: dict, in_width: dict) -> list[str]:
+    """Which law the table used, and how well the runs follow it and the law in d/W alone."""
+    def quality(fit):
+        if not fit.get("converged"):
+            return f"not fitted ({fit['reason']})"
+        p = fit.get("p_value")
+        verdict = "rejected" if fit.get("rejected") else "not rejected"
+        return (f"{verdict} (reduced chi^2 {fit['reduced_chi2']:.3g}, p = {p:.2g}, dof {fit['dof']}; largest "
+                f"residual {max(abs(v) for v in fit['residuals']):.2g})" if p is not None else "no errors to test")
+    any_fit = next(iter(f.values()))
+    md = []
+    if "b_Fr" in any_fit.get("terms", []):
+        fr = ws["Fr"].to_numpy(float)
+        md += [f"Law: {any_fit['law']}, read at Fr = {target_froude(ws):.2f} (the widest run's until the 133 d run "
+               f"is shipped): the series changes the Froude number with the width (Fr {fr.min():.2f} to "
+               f"{fr.max():.2f}; each width runs at the slope where it is steady), so the fit takes both, as the "
+               "issue asks. Against the runs' block standard errors (chi^2; rejected below p = 1e-3): "
+               + "; ".join(f"{r} {quality(f[r])}" for r in f) + ". The law in d/W alone: "
+               + "; ".join(f"{r} {quality(in_width[r])}" for r in in_width) + ".", ""]
+    else:
+        md += ["Against the runs' block standard errors (chi^2; rejected below p = 1e-3): "
+               + "; ".join(f"{r} {quality(f[r])}" for r in f) + ".", ""]
     return md
 
 

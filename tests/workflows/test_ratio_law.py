@@ -97,3 +97,24 @@ def test_chi2_p_value_matches_scipy_and_rejects_a_law_the_runs_do_not_follow():
     assert REJECT_P == 1e-3 and rejected_law <= 2 and rejected_log == 200
     # without standard errors there is no chi^2 to test
     assert fit_ratio(_law(WIDTHS, 1.35, 1.5, 0.0), None, WIDTHS, target_width_over_d=133.0)["rejected"] is False
+
+
+def test_froude_term_separates_width_and_froude_like_scipy():
+    # a width series whose slope (so Fr) changes with the width: r = r_inf + b d/W + c (Fr - Fr_t);
+    # against scipy's weighted fit of the same model, read at the target Fr
+    rng = np.random.default_rng(5)
+    fr = np.array([0.8, 1.4, 1.8, 2.1, 2.3])
+    sigma = np.full(WIDTHS.size, 0.01)
+    r = 1.2 + 3.0 / WIDTHS + 0.25 * (fr - 2.3) + rng.normal(0, sigma)
+    fit = fit_ratio(r, sigma, WIDTHS, froude=fr, target_froude=2.3, target_width_over_d=133.0)
+    assert fit["terms"] == ["r_inf", "b_d_over_W", "b_d_over_W_sq", "b_Fr"]
+
+    def model(x, a, b1, b2, c):
+        w, f = x
+        return a + b1 / w + b2 / w ** 2 + c * (f - 2.3)
+    popt, pcov = curve_fit(model, (WIDTHS, fr), r, p0=[1, 1, 0, 0], sigma=sigma, absolute_sigma=False,
+                           xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    got = [fit["parameters"][k]["value"] for k in ("r_inf", "b_d_over_W", "b_d_over_W_sq", "b_Fr")]
+    np.testing.assert_allclose(got, popt, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(fit["covariance"]), pcov, rtol=1e-5)
+    assert fit["at_target"]["value"] == pytest.approx(model((133.0, 2.3), *popt), rel=1e-9)
