@@ -243,7 +243,8 @@ def _plot(df, f: dict, path: Path) -> Path:
         if fit["converged"]:
             xs = np.geomspace(w.min() / 1.2, TARGET_WIDTH_OVER_D * 3, 200)
             lo, hi = ratio_law.confidence_band(fit, xs)
-            ax.plot(xs, ratio_law.predict(fit, xs), "--", color="C2", label="saturating law")
+            at_fr = f" at Fr = {target_froude(ws):.2f}" if "b_Fr" in fit["terms"] else ""
+            ax.plot(xs, ratio_law.predict(fit, xs), "--", color="C2", label="saturating law" + at_fr)
             ax.fill_between(xs, lo, hi, color="C2", alpha=0.2)
         ax.plot([TARGET_WIDTH_OVER_D], [THESIS[r]], "*", color="C3", ms=10, label="thesis, 10 cm")
         ax.set_xscale("log")
