@@ -88,7 +88,8 @@ P_ALPHA_SCALE = 16  # dilation scale delta of the shape-factor law alpha(C) (0: 
 P_EROSION_SPEED = 17  # v_e [m/s] of the erosion law (continuum.models.granular_erosion; 0: no law)
 P_DEPOSITION_SPEED = 18  # v_d [m/s] of its deposition rate (0: deposition only where the closure's layer ends)
 P_STOP_DEPTH = 19  # L [m] of the thickness-dependent dynamic friction mu(h) (granular_friction; 0: constant sin(phi))
-# 18-21 free; P_WIDTH (22) and P_ZRIGID (23) are the cell's geometry (continuum.models.geometry)
+P_FAILURE_SLOPE = 20  # tan of the static bed's bulk-failure plane, pi/4 + atan(sin phi_s)/2 (Rankine; granular_erosion)
+# 21 free; P_WIDTH (22) and P_ZRIGID (23) are the cell's geometry (continuum.models.geometry)
 
 # A cell slower than this counts as at rest for the reconstruction (it is not reconstructed,
 # see face_admissible): the speed below which docs/granular-model.md calls a deposit at rest.

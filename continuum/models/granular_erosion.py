@@ -31,8 +31,11 @@ Law (docs/granular-model.md, "Erosion and deposition"), per cell and step, after
   above z_s (z_b > z_s), the material below it is static: z_s rises to z_b; a cell at rest (its
   momentum friction brought to zero, or never moving) re-forms the static bed under its
   resting layer, z_s = eta - h_r; z_s never lies above eta - h_r;
-- **a stable static bed**: z_s never lies more than dx sin(phi_start) above either neighbour's
-  bed (the slope the model's surface holds at rest); the grains above fail and join the layer.
+- **a stable static bed**: z_s never lies more than dx tan(pi/4 + phi'/2) above either
+  neighbour's bed, tan(phi') = sin(phi_start) (``P_FAILURE_SLOPE``: Rankine's active failure
+  plane, along which a Coulomb face fails as one wedge); the grains above fail and join the
+  layer at once. Faces between that plane and the surface's angle at rest fail under a moving
+  layer, at the erosion law's rate.
 """
 from __future__ import annotations
 
@@ -42,6 +45,7 @@ from continuum.models.geometry import P_GEOMETRY, P_WIDTH, with_geometry
 from continuum.models.granular import (
     P_DEPOSITION_SPEED,
     P_EROSION_SPEED,
+    P_FAILURE_SLOPE,
     P_G,
     P_GX,
     P_HREST,
@@ -70,11 +74,15 @@ def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     keeps its velocity, not its momentum."""
     z = p[P_GEOMETRY]
     top = q_new[1] - p[P_HREST]          # the static bed lies below the resting layer
-    # the static bed holds no face steeper than its static friction (the model's surface at rest
-    # holds up to the slope sin phi_start): grains above that slope from either neighbour's bed
-    # fail and join the layer. Without this, one cell's bed could sink below its neighbours'
-    # (a pit with vertical walls, which the centred drive cannot see) and run away.
-    stable = min(z_minus, z_plus) + dx * p[P_SINPHI_S]
+    # a static face steeper than the plane along which a Coulomb bed fails as one wedge (Rankine's
+    # active plane, pi/4 + phi/2) cannot stand for a moment: the grains above that plane from
+    # either neighbour's bed join the layer at once. Gentler faces that are still steeper than
+    # the surface holds at rest fail grain layer by grain layer, under the moving layer, at the
+    # erosion law's rate. Without the bound one cell's bed could sink below its neighbours' (a
+    # pit with vertical walls, which the centred drive cannot see) and run away; bounded by
+    # the surface's own angle at rest instead, the whole wedge above that gentle plane moved at
+    # once and overshot: the deposit lay below the stop angle.
+    stable = min(z_minus, z_plus) + dx * p[P_FAILURE_SLOPE]
     if q_new[2] == 0.0:
         return max(floor, min(top, stable)), 0.0   # at rest: the static bed re-forms under the resting layer
     h, w, regime = _recover(q_new, p)

@@ -168,6 +168,9 @@ def _gr_params(values: Mapping[str, float]) -> np.ndarray:
     p[ge.P_EROSION_SPEED] = values.get("erosion_speed", 0.0)
     p[ge.P_DEPOSITION_SPEED] = values.get("deposition_speed", 0.0)
     p[gr.P_STOP_DEPTH] = values.get("stop_depth", 0.0) * values["d"]
+    # the plane along which a static face fails as one wedge (Rankine's active plane, 45 deg plus
+    # half the friction angle; the model's static friction coefficient is sin(phi_start))
+    p[gr.P_FAILURE_SLOPE] = np.tan(0.25 * np.pi + 0.5 * np.arctan(p[gr.P_SINPHI_S]))
     p[gr.P_ZRIGID] = values["rigid_base"]   # the geometry slots: per cell in a run
     p[gr.P_WIDTH] = 1.0
     # a layer holding less solids than half the resting layer counts as empty (arrest limit 2)
