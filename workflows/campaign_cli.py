@@ -1,4 +1,4 @@
-"""``granflow campaign run | ship | status | stop-law``, ``granflow calibrate``, ``granflow report``."""
+"""``granflow campaign run | ship | checkpoint | restore | status | stop-law``, ``granflow calibrate``, ``granflow report``."""
 from __future__ import annotations
 
 import sys
@@ -32,6 +32,26 @@ def register(subparsers) -> None:
     ship.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
     ship.add_argument("--to", type=Path, required=True, metavar="DEST", help="data folder, e.g. data/reference-width")
     ship.set_defaults(handler=_ship)
+
+    ck = group.add_parser(
+        "checkpoint", help="pack the unfinished jobs' newest restarts, to carry the campaign to another machine",
+        description="Write FILE (.tar.gz) with, per unfinished job that has a restart, its scene.toml, "
+                    "run/restart/state.json and the restart file it names (not the particle files). "
+                    "`campaign restore` unpacks it; `campaign run` then resumes those jobs.")
+    ck.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
+    ck.add_argument("--to", type=Path, required=True, metavar="FILE", help="checkpoint file, e.g. "
+                                                                         "checkpoints/reference-width.tar.gz")
+    ck.set_defaults(handler=_checkpoint)
+
+    rs = group.add_parser(
+        "restore", help="lay out a campaign folder from its shipped data and a checkpoint",
+        description="Copy the shipped jobs of a `campaign ship` folder into DIR as `campaign run` writes them "
+                    "(so it skips them) and unpack a `campaign checkpoint` file (so it resumes those jobs). "
+                    "Jobs already in DIR are kept as they are.")
+    rs.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder to lay out")
+    rs.add_argument("--shipped", type=Path, metavar="DATA", help="shipped folder, e.g. data/reference-width")
+    rs.add_argument("--checkpoint", type=Path, metavar="FILE", help="file of `campaign checkpoint`")
+    rs.set_defaults(handler=_restore)
 
     status = group.add_parser("status", help="jobs by state, failures with reasons, time used and left",
                               description="Read DIR's job folders (nothing is run): jobs by state, failed jobs "
@@ -109,6 +129,26 @@ def _ship(args) -> int:
           f"{len(summary['pending'])} not finished yet")
     if summary["over_size_limit"]:
         print("warning: the data folder is over 30 MB", file=sys.stderr)
+    return 0
+
+
+def _checkpoint(args) -> int:
+    from workflows.carry import checkpoint
+
+    out = checkpoint(args.campaign_dir, args.to)
+    for jid, st in out["jobs"].items():
+        sim = st["simulated_s"]
+        print(f"  {jid}: resumes at {st['next_phase']}" + (f", {sim:.2f} s simulated" if sim is not None else ""))
+    print(f"checkpoint of {len(out['jobs'])} unfinished jobs ({out['bytes'] / 1e6:.2f} MB) in {args.to}")
+    return 0
+
+
+def _restore(args) -> int:
+    from workflows.carry import restore
+
+    out = restore(args.campaign_dir, shipped=args.shipped, checkpoint_file=args.checkpoint)
+    print(f"{args.campaign_dir}: {len(out['shipped'])} shipped jobs laid out, {len(out['resumable'])} jobs "
+          f"to resume from their restart, {len(out['kept'])} already there and kept")
     return 0
 
 

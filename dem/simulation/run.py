@@ -459,6 +459,11 @@ class _Runner:
         if state.get("scene_id") != self.scene.id:
             raise ValueError(f"{path} belongs to scene {state.get('scene_id')}, not {self.scene.id}:"
                              " use another --out folder")
+        # the restart beside state.json: a run folder moved or restored elsewhere (a checkpoint
+        # carried to a new machine) has it there, not at the absolute path the run recorded
+        here = restart_dir / Path(state["file"]).name
+        if here.exists():
+            state["file"] = str(here)
         return state
 
 

@@ -3,6 +3,7 @@ stress balance, restart, error handling, two MPI ranks."""
 import dataclasses
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -49,9 +50,12 @@ def test_tiny_chute_flows_and_writes_valid_particles(tmp_path):
     assert np.all((last.position[:, 0] > 0) & (last.position[:, 0] < scene.width_m))
     assert np.all(last.position[free, 2] > 0)
     assert not list(tmp_path.glob("*.tmp"))
-    # A resumed run continues from the restart written after the tilt.
-    again = run_scene(scene, tmp_path, progress=False, resume=True)
-    assert any("resumed" in w for w in again.warnings) and again.n_frames == record.n_frames
+    # A resumed run continues from the restart written after the tilt, also from a folder moved
+    # elsewhere (state.json records the restart's absolute path; the restart beside it is used)
+    moved = tmp_path.parent / (tmp_path.name + "-moved")
+    shutil.move(tmp_path, moved)
+    again = run_scene(scene, moved, progress=False, resume=True)
+    assert any(f"resumed from {moved}" in w for w in again.warnings) and again.n_frames == record.n_frames
 
 
 def test_gentle_slope_arrests_and_stress_balances_weight(tmp_path):
