@@ -74,11 +74,11 @@ def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     keeps its velocity, not its momentum."""
     z = p[P_GEOMETRY]
     top = q_new[1] - p[P_HREST]          # the static bed lies below the resting layer
-    # a static face steeper than the plane along which a Coulomb bed fails as one wedge (Rankine's
-    # active plane, pi/4 + phi/2) cannot stand for a moment: the grains above that plane from
-    # either neighbour's bed join the layer at once. Gentler faces that are still steeper than
-    # the surface holds at rest fail grain layer by grain layer, under the moving layer, at the
-    # erosion law's rate. Without the bound one cell's bed could sink below its neighbours' (a
+    # a static face steeper than Rankine's active plane (pi/4 + phi'/2, the wedge a vertical
+    # Coulomb cut slides off) fails at once: the grains above that plane from either neighbour's
+    # bed join the layer. Gentler faces that are still steeper than the surface holds at rest
+    # fail grain layer by grain layer, under the moving layer, at the erosion law's rate (statics
+    # does not fix their failure depth; the model's choice, docs/granular-model.md). Without the bound one cell's bed could sink below its neighbours' (a
     # pit with vertical walls, which the centred drive cannot see) and run away; bounded by
     # the surface's own angle at rest instead, the whole wedge above that gentle plane moved at
     # once and overshot: the deposit lay below the stop angle.
