@@ -28,11 +28,18 @@ def recompute(job: Path) -> tuple[dict, dict]:
 
 
 def assert_same(shipped: dict, again: dict) -> None:
+    """Every value as shipped, to 1e-9 relative or, for a value with a standard error, to a
+    thousandth of that error: the iterative fits (the wall layer's curve_fit stops at its
+    default xtol of 1.5e-8 relative) land anywhere within their own tolerance when another CPU's
+    BLAS kernels round differently (l_v moved by 1.1e-8 relative between two machines), while
+    any change of the code that matters moves a value by far more than 1e-3 of its error."""
     compared = 0
     for name, entry in shipped.items():
         if name not in again or not isinstance(entry, dict) or not isinstance(entry.get("value"), float):
             continue
-        assert again[name]["value"] == pytest.approx(entry["value"], rel=1e-9, abs=1e-15), name
+        err = entry.get("stderr")
+        slack = 1e-3 * err if isinstance(err, float) and err > 0.0 else 0.0
+        assert again[name]["value"] == pytest.approx(entry["value"], rel=1e-9, abs=max(1e-15, slack)), name
         compared += 1
     assert compared >= 5
 
