@@ -13,8 +13,8 @@ and the one restart file that state names (not the particle files, not the older
 
 ``restore`` lays the shipped jobs out as ``campaign run`` writes them (``ship.PRODUCTS`` read
 backwards), so the run skips them, and unpacks the checkpoint, so the run resumes those jobs
-from their restart (``dem.simulation.run`` finds a restart beside its state.json when the
-recorded absolute path is gone). Nothing in a folder that already holds a job's files is
+from their restart (``dem.simulation.run`` reads the restart beside its state.json, not the
+absolute path the old machine recorded). Nothing in a folder that already holds a job's files is
 overwritten; both write through temporary names.
 """
 from __future__ import annotations

@@ -78,10 +78,11 @@ def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     # Coulomb cut slides off) fails at once: the grains above that plane from either neighbour's
     # bed join the layer. Gentler faces that are still steeper than the surface holds at rest
     # fail grain layer by grain layer, under the moving layer, at the erosion law's rate (statics
-    # does not fix their failure depth; the model's choice, docs/granular-model.md). Without the bound one cell's bed could sink below its neighbours' (a
-    # pit with vertical walls, which the centred drive cannot see) and run away; bounded by
-    # the surface's own angle at rest instead, the whole wedge above that gentle plane moved at
-    # once and overshot: the deposit lay below the stop angle.
+    # does not fix their failure depth; the model's choice, docs/granular-model.md). Without the
+    # bound one cell's bed could sink below its neighbours' (a pit with vertical walls, which the
+    # centred drive cannot see) and run away; bounded by the surface's own angle at rest instead,
+    # the whole wedge above that gentle plane moved at once and overshot: the deposit lay below
+    # the stop angle.
     stable = min(z_minus, z_plus) + dx * p[P_FAILURE_SLOPE]
     if q_new[2] == 0.0:
         return max(floor, min(top, stable)), 0.0   # at rest: the static bed re-forms under the resting layer
