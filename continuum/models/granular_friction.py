@@ -188,6 +188,31 @@ def _plane_step(q, q_old, p, dt):
 
 
 @nb.njit(cache=True, error_model="numpy")
+def _plane_midpoint(q, q_half, layer_half, h_near, p, dt):
+    """(|Q3|, h, W, regime) after the net force on an inclined plane over dt by the explicit
+    midpoint rule, dQ3 = dt (g sin(theta) s - g cos(theta) mu) W with s the direction of motion
+    and W, mu those of the layer at t + dt/2 (layer_half, or q_half's recovery where its h < 0),
+    or (-1, ...) where ``_plane_step``'s backward Euler must decide: the net force would take
+    half the momentum or more (a flow stopping: an explicit step could reverse it), or the layer
+    after the step is in another recovery regime than the half step's (it reaches the rigid base,
+    or comes to rest). Where the flow is smooth this is second order in time; the backward Euler
+    step is first order (its error halves with the time step)."""
+    h_half, w_half, regime_half = layer_half
+    if h_half < 0.0:
+        h_half, w_half, regime_half = recover_near(q_half, p, h_near)
+    q3 = q[2]
+    s = 1.0 if q3 > 0.0 else -1.0
+    push = dt * (p[P_GX] * s - p[P_G] * sliding_friction_of(h_half, p)) * w_half
+    if not push > -0.5 * abs(q3):
+        return -1.0, 0.0, 0.0, -1
+    x = abs(q3) + push
+    h, w, regime = recover_near((q[0], q[1], s * x), p, h_near)
+    if regime != regime_half:
+        return -1.0, 0.0, 0.0, -1
+    return x, h, w, regime
+
+
+@nb.njit(cache=True, error_model="numpy")
 def source_step(q, p, dt):
     """First-order source step of a state q that was moving (as q itself, so the explicit step
     weighs its own layer): see ``source_step_split``."""
@@ -232,8 +257,11 @@ def source_step_known(q, q_old, w_old, regime_old, h_near, q_half, layer_half, p
     step: the mean of the predicted faces' rows, regime -1 where their regimes differ), else
     h < 0: q_half's recovery.
 
-    On an inclined plane (``plane_angle`` theta) gravity along it, g sin(theta) W, is added
-    first (explicitly, W of q_half), so the Coulomb test weighs it with the pressure push.
+    On an inclined plane (``plane_angle`` theta) gravity along it, g sin(theta) W, and the
+    friction act together as one net force (``_plane_step``, backward Euler; a cell at rest is
+    weighed against its static friction with the pressure push and that gravity); at second order
+    a cell moving on in its direction takes the explicit midpoint rule on the net force instead
+    (``_plane_midpoint``), under the same conditions as the flat bed's below.
 
     Static and dynamic friction: a cell that was at rest (q_old's momentum 0) starts only
     if the step's impulse exceeds the static friction dt g sin(phi_s) W_rest of its
@@ -264,7 +292,14 @@ def source_step_known(q, q_old, w_old, regime_old, h_near, q_half, layer_half, p
     h = w = 0.0
     regime = -1
     if p[P_GX] != 0.0:
-        q3 = _plane_step(q, q_old, p, dt)
+        x = -1.0
+        if second and q_old[2] * q3 > 0.0 and q_half[2] * q3 > 0.0:
+            x, h, w, regime = _plane_midpoint(q, q_half, layer_half, h_near, p, dt)
+            known = x >= 0.0
+        if x >= 0.0:
+            q3 = x if q3 > 0.0 else -x
+        else:
+            q3 = _plane_step(q, q_old, p, dt)
     elif q3 != 0.0:
         qd = (q1, q2, q3)
         if q_old[2] == 0.0 and abs(q3) <= dt * p[P_G] * p[P_SINPHI_S] * _rest_weight(qd, p):

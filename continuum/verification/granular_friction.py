@@ -11,7 +11,10 @@ but the bed's, so its momentum obeys the ODE
 
 (M = C* Q2 - Q1 is constant: Q1 and Q2 have no divergence; with a stop depth L, sin(phi) becomes
 mu(h) = sin(phi) + (sin(phi_s) - sin(phi)) L / (L + h)). scipy's ``solve_ivp`` gives it to
-1e-12; the solver's error at a fixed grid against the CFL number is its error in time.
+1e-12; the solver's error at a fixed grid against the CFL number is its error in time. On an
+inclined plane at theta over a flat bed (``plane=True``) the same flow obeys
+dQ3/dt = g W(Q3) (sin(theta) - cos(theta) sin(phi)): there gravity along the plane is a source
+that acts with the friction as one net force (``granular_friction._plane_midpoint``).
 """
 from __future__ import annotations
 
@@ -38,18 +41,25 @@ def with_uniform_ghosts(case: Case) -> Case:
 
 def decelerating_case(cfl: float, order: int, t_end: float = 0.1, slope_deg: float = 10.0, phi: float = 20.0,
                       h: float = 0.05, u: float = 0.5, cells: int = 8, solver: str = "hllem",
-                      phi_start: float = 0.0, stop_depth: float = 0.0) -> Case:
+                      phi_start: float = 0.0, stop_depth: float = 0.0, plane: bool = False) -> Case:
     """Uniform flow h, U on a bed at slope_deg (< phi: it decelerates), Q3 extrapolated at both ends;
-    U = 0: the material at rest on that bed. stop_depth [grains]: the depth scale of mu(h)."""
+    U = 0: the material at rest on that bed. stop_depth [grains]: the depth scale of mu(h).
+    ``plane``: the same slope as an inclined plane (``plane_angle``: x along it, normal gravity
+    g cos(theta), gravity g sin(theta) along it as a source) over a flat bed, instead of a bed
+    slope in a horizontal frame."""
     length = 0.1
+    parameters = {"phi_start": phi_start, "stop_depth": stop_depth}
+    if plane:
+        parameters["plane_angle"] = slope_deg
     return with_uniform_ghosts(Case.from_dict({
         "model": "granular", "name": "decelerating uniform flow",
         "grid": {"x_min": 0.0, "x_max": length, "cells": cells},
-        "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0, "slope_angle": slope_deg},
+        "initial": {"kind": "uniform", "h": h, "U": u, "z_b0": 0.0, "x_ref": 0.0,
+                    "slope_angle": 0.0 if plane else slope_deg},
         "numerics": {"solver": solver, "order": order, "cfl": cfl},
         "boundary": {"left": "transmissive", "right": "transmissive"},
         "run": {"t_end": t_end, "snapshots": 1, "max_steps": 1_000_000},
-        "parameters": {"phi_start": phi_start, "stop_depth": stop_depth}, "closure": {"phi": phi}}))
+        "parameters": parameters, "closure": {"phi": phi}}))
 
 
 def decelerating_ode(case: Case) -> float:
@@ -58,11 +68,16 @@ def decelerating_ode(case: Case) -> float:
 
     cl = case.closure
     table = case.initial
-    h0, u0, slope = float(table["h"]), float(table["U"]), float(table["slope_angle"])
+    v = case.parameter_values
+    h0, u0 = float(table["h"]), float(table["U"])
+    # the drive and the friction's normal gravity per unit weight: a bed slope in a horizontal
+    # frame (s, 1), or an inclined plane (sin theta, cos theta) with a flat bed
+    theta = math.radians(v.get("plane_angle", 0.0))
+    drive = math.sin(math.radians(float(table["slope_angle"]))) + math.sin(theta)
+    normal = math.cos(theta)
     conc = float(cl.concentration(np.array([h0]), np.array([u0]))[0])
     m = (cl.c_star - conc) * h0
     kappa = cl.d / (cl.e1 * math.sqrt(cl.g))
-    v = case.parameter_values
     mu_s = math.sin(math.radians(max(v.get("phi_start", 0.0), v["phi"])))
     length = v.get("stop_depth", 0.0) * cl.d
 
@@ -75,7 +90,7 @@ def decelerating_ode(case: Case) -> float:
 
     def rhs(t, y):
         h = depth(y[0])
-        return [cl.g * (math.sin(math.radians(slope)) - friction(h)) * (cl.c_star * h - m)]
+        return [cl.g * (drive - normal * friction(h)) * (cl.c_star * h - m)]
 
     q30 = float(cl.alpha(conc)) * conc * h0 * u0
     sol = solve_ivp(rhs, (0.0, case.t_end), [q30], method="DOP853", rtol=1e-12, atol=1e-16)
@@ -85,18 +100,21 @@ def decelerating_ode(case: Case) -> float:
     return q3 / (float(cl.alpha(w / h)) * w)
 
 
-def decelerating_flow_errors(cfls=(0.8, 0.4, 0.2, 0.1), orders=(1, 2), solver="hllem") -> pd.DataFrame:
-    """|U - U_ode| at t_end against the CFL number (dt), with the observed order in time."""
+def decelerating_flow_errors(cfls=(0.8, 0.4, 0.2, 0.1), orders=(1, 2), solver="hllem",
+                             plane: bool = False) -> pd.DataFrame:
+    """|U - U_ode| at t_end against the CFL number (dt), with the observed order in time.
+    ``plane``: on an inclined plane (``decelerating_case``)."""
     rows = []
     for order in orders:
         prev = None
         for cfl in cfls:
-            case = decelerating_case(cfl, order, solver=solver)
+            case = decelerating_case(cfl, order, solver=solver, plane=plane)
             sol = solve(case)
             u_ode = decelerating_ode(case)
             u = sol.final("U")
             err = float(np.abs(u - u_ode).max())
-            rows.append({"solver": solver, "order": order, "cfl": cfl, "steps": sol.steps,
+            rows.append({"frame": "inclined plane" if plane else "bed slope", "solver": solver, "order": order,
+                         "cfl": cfl, "steps": sol.steps,
                          "U_ode_m_s": u_ode, "error_U_m_s": err,
                          "observed_order": math.log2(prev / err) if prev and err > 0 else np.nan})
             prev = err
@@ -191,8 +209,11 @@ def independent_checks(quick: bool = False, progress=print) -> dict:
     from continuum.verification.granular_sensitivity import (alpha_law_sensitivity, deposition_scan,
                                                             erosion_sensitivity, regularisation_sensitivity)
 
-    progress("verify: granular friction against the scipy ODE of a decelerating uniform flow")
-    ode = decelerating_flow_errors(cfls=(0.8, 0.4, 0.2) if quick else (0.8, 0.4, 0.2, 0.1))
+    progress("verify: granular friction against the scipy ODE of a decelerating uniform flow (bed slope, "
+             "inclined plane)")
+    cfls = (0.8, 0.4, 0.2) if quick else (0.8, 0.4, 0.2, 0.1)
+    ode = pd.concat([decelerating_flow_errors(cfls=cfls), decelerating_flow_errors(cfls=cfls, plane=True)],
+                    ignore_index=True)
     progress("verify: granular smooth periodic flow with phi = 20 deg, observed order")
     smooth = smooth_periodic_convergence(cells=(50, 100, 200) if quick else (50, 100, 200, 400, 800))
     progress("verify: granular dam break on an inclined plane against Mangeney, Heinrich & Roche (2000)")

@@ -72,9 +72,10 @@ def write_granular_section(out_dir, stress: pd.DataFrame | None = None, conv: pd
 
 _INDEPENDENT = {
     "ode": ("Friction in time: uniform flow decelerating on a 10 deg bed, phi = 20 deg, against the "
-            "ODE dQ3/dt = g W(Q3) (sin 10 - sin 20) solved by scipy (DOP853, rtol 1e-12); a fixed grid, "
-            "the CFL number halved; error of U [m/s] at t = 0.1 s:",
-            ["order", "cfl", "steps", "U_ode_m_s", "error_U_m_s", "observed_order"]),
+            "ODE dQ3/dt = g W(Q3) (sin 10 - sin 20) solved by scipy (DOP853, rtol 1e-12), and the same "
+            "flow on a plane inclined at 10 deg over a flat bed, dQ3/dt = g W(Q3) (sin 10 - cos 10 sin 20); "
+            "a fixed grid, the CFL number halved; error of U [m/s] at t = 0.1 s:",
+            ["frame", "order", "cfl", "steps", "U_ode_m_s", "error_U_m_s", "observed_order"]),
     "smooth": ("Smooth periodic flow (flat bed, 5 cm deep at 0.5 m/s, 5 % sine), phi = 20 deg, t = 0.04 s: "
                "L1 of eta [m^2] between successive grids and the observed order:",
                ["order", "cells", "L1_eta_m2", "observed_order"]),

@@ -85,6 +85,19 @@ def test_second_order_friction_matches_the_ode_at_order_two_in_dt():
     assert t[t.order == 2].error_U_m_s.iloc[0] < 2e-6      # m/s, at CFL 0.8 (U = 0.48 m/s)
 
 
+def test_second_order_on_an_inclined_plane_matches_the_ode_at_order_two_in_dt():
+    """The same flow on a plane inclined at 10 deg over a flat bed (gravity along the plane a
+    source beside the friction): order 2 in dt at second order, 1 at first (the backward Euler
+    net force; before the midpoint rule second order was first order here too, 4.5e-5 m/s at
+    CFL 0.8)."""
+    t = decelerating_flow_errors(cfls=(0.8, 0.4, 0.2), orders=(1, 2), plane=True)
+    o1 = t[t.order == 1].observed_order.dropna()
+    o2 = t[t.order == 2].observed_order.dropna()
+    assert (o1 > 0.9).all() and (o1 < 1.1).all()
+    assert (o2 > 1.9).all()
+    assert t[t.order == 2].error_U_m_s.iloc[0] < 1e-6      # m/s, at CFL 0.8 (U = 0.49 m/s)
+
+
 def test_smooth_periodic_flow_with_friction_converges_at_second_order():
     t = smooth_periodic_convergence(cells=(50, 100, 200, 400), orders=(2,))
     assert t.observed_order.dropna().iloc[-1] >= 1.8
