@@ -262,18 +262,24 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
         # smooth, and are the same where the cell is not reconstructed)
         h_near = r0[gc.ROW_H] if newton else 0.0
         layer_half = (-1.0, -1.0, -1)
-        if second and newton:
+        p_src = p_i
+        if second and evolving:
+            # the source acts on the layer above the static bed at t + dt/2 (scheme.advance)
+            p_src = with_geometry(p, geometry[i, 0], ge.half_step_bed(
+                q0, q_half, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx, geometry[i, FIELD_FLOOR],
+                geometry[i - 1, 1], geometry[i + 1, 1]))
+        if second and newton and p_src[P_GEOMETRY] == p_i[P_GEOMETRY]:
             layer_half = (0.5 * (rl_i[gc.ROW_H] + rr_i[gc.ROW_H]), 0.5 * (rl_i[gc.ROW_W] + rr_i[gc.ROW_W]),
                           int(rl_i[gc.ROW_REGIME]) if rl_i[gc.ROW_REGIME] == rr_i[gc.ROW_REGIME] else -1)
         qn, lost, known, h, w, regime = gf.source_step_known(qn, q0, r0[gc.ROW_W], int(r0[gc.ROW_REGIME]),
-                                                             h_near, q_half, layer_half, p_i, dt, second)
+                                                             h_near, q_half, layer_half, p_src, dt, second)
         removed += lost * p_i[P_WIDTH]
         p_new = p_i
         if evolving:
             # the erosion law's static bed; grains its deposition rate buries stop (Q3 may drop)
             z_new, q3_new = ge.bed_update(qn, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx,
                                           geometry[i, FIELD_FLOOR], geometry[i - 1, 1], geometry[i + 1, 1])
-            known = known and z_new == p_i[P_GEOMETRY] and q3_new == qn[2]
+            known = known and z_new == p_src[P_GEOMETRY] and q3_new == qn[2]
             qn = (qn[0], qn[1], q3_new)
             geometry[i, EVOLVING_FIELD] = z_new
             p_new = with_geometry(p, geometry[i, 0], z_new)

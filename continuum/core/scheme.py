@@ -269,10 +269,18 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
         # the stiff source at second order in time: friction from the cell at t + dt/2
         # (the mean of its predicted faces), see the model's source_step
         q_half = (0.5 * (ql_i[0] + qr_i[0]), 0.5 * (ql_i[1] + qr_i[1]), 0.5 * (ql_i[2] + qr_i[2]))
-        qn, lost = mt.source_step(model, qn, q0, q_half, p_i, dt, second)
+        evolving = model == mt.GRANULAR and geometry.shape[1] > EVOLVING_FIELD
+        p_src = p_i
+        if second and evolving:
+            # the source acts on the layer above the static bed at t + dt/2 (granular_erosion.
+            # half_step_bed: with the start's bed, an eroding flow is first order in time)
+            p_src = mt.with_geometry(p, geometry[i, 0], mt.half_step_bed(
+                model, q0, q_half, _load(q, i - 1), _load(q, i + 1), p_i, dt, dx, geometry[i, FIELD_FLOOR],
+                geometry[i - 1, 1], geometry[i + 1, 1]))
+        qn, lost = mt.source_step(model, qn, q0, q_half, p_src, dt, second)
         removed += lost * p_i[mt.P_WIDTH]
         p_new = p_i
-        if model == mt.GRANULAR and geometry.shape[1] > EVOLVING_FIELD:
+        if evolving:
             # an evolving geometry field (the erosion law's static bed): column 2 its floor,
             # column 3 its new value (the solver copies it to column 1 when it accepts the step);
             # grains it buries stop, so it may lower Q3

@@ -112,6 +112,22 @@ def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
 
 
 @nb.njit(cache=True)
+def half_step_bed(q0, q_half, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
+    """The static bed at t + dt/2 for the second-order source step of a cell that moves (q0 its
+    state at the start of the step, q_half its predicted state at t + dt/2): ``bed_update`` over
+    dt/2 with q_half's layer and the start's drive, a first-order estimate, which is what the
+    explicit midpoint rule needs. The friction and gravity of the step act on the layer above
+    that bed: with the bed of the step's start, the flowing layer's weight lags the erosion by
+    half a step, and the scheme is first order in time wherever the bed erodes (the layer failing
+    on an erodible plane: order 1.1 at second order). Cells at rest keep their bed (their static
+    test does not weigh it)."""
+    if q0[2] == 0.0 or q_half[2] == 0.0:
+        return p[P_GEOMETRY]
+    z, q3 = bed_update(q_half, q_minus, q_plus, p, 0.5 * dt, dx, floor, z_minus, z_plus)
+    return z
+
+
+@nb.njit(cache=True)
 def initial_bed(q, p, geometry, out):
     """Initial z_s of each row of q (geometry rows: width, rigid base): the bed of the initial
     state (for material at rest eta - h_r: the flowing depth then grows only by erosion)."""

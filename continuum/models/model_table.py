@@ -246,3 +246,12 @@ def bed_update(model, q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus)
     if model == GRANULAR:
         return ge.bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus)
     return p[P_GEOMETRY], q_new[2]
+
+
+@nb.njit(cache=True)
+def half_step_bed(model, q0, q_half, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
+    """The geometry field at t + dt/2 the second-order source step weighs (granular:
+    ``granular_erosion.half_step_bed``); other models keep theirs."""
+    if model == GRANULAR:
+        return ge.half_step_bed(q0, q_half, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus)
+    return p[P_GEOMETRY]

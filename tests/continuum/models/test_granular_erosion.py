@@ -2,7 +2,7 @@
 
 Outside answers: a uniform layer failing on an erodible inclined plane, whose static bed sinks
 at the law's rate and whose momentum follows the ODE dQ3/dt = g (sin theta - cos theta mu) W(z_s)
-(scipy solve_ivp), at first order in dt; material at rest below its friction angle stays exactly
+(scipy solve_ivp), at first order in dt (at second order, order 2); material at rest below its friction angle stays exactly
 at rest over an erodible bed; solids are conserved to round-off while the bed erodes.
 """
 import functools
@@ -25,12 +25,12 @@ V_E = 0.05            # m/s, erosion_speed
 ETA = 0.5             # m, the layer's surface (rigid base at 0)
 
 
-def plane_case(cfl, t_end=0.2):
+def plane_case(cfl, t_end=0.2, order=1):
     return Case.from_dict({
         "model": "granular", "name": "erodible plane",
         "grid": {"x_min": 0.0, "x_max": 0.1, "cells": 10},
         "initial": {"kind": "dam_break", "x0": 0.0, "eta_left": ETA, "eta_right": ETA},
-        "numerics": {"solver": "hllem", "order": 1, "cfl": cfl},
+        "numerics": {"solver": "hllem", "order": order, "cfl": cfl},
         "boundary": {"left": "periodic", "right": "periodic"},
         "parameters": {"rigid_base": 0.0, "plane_angle": THETA, "erosion_speed": V_E},
         "run": {"t_end": t_end, "snapshots": 4},
@@ -52,6 +52,33 @@ def plane_ode(case, t):
     sol = solve_ivp(lambda _, y: [-e, a * (cs * (ETA - y[0]) - m)], (0.0, t), [ETA - h_r, 0.0],
                     rtol=1e-12, atol=1e-15)
     return sol.y[0, -1], sol.y[1, -1]
+
+
+def _plane_q3_errors(order, cfls):
+    """Relative error of Q3 at 0.2 s against ``plane_ode`` and the steps taken, per CFL number."""
+    errors, steps = [], []
+    for cfl in cfls:
+        case = plane_case(cfl, order=order)
+        sol = solve(case)
+        f = {k: v[-1] for k, v in sol.fields.items()}
+        p = case.spec.param_vector(case.parameter_values)
+        q3 = shape_factor(f["C"], p) * f["C"] * f["h"] * f["U"]
+        z_s, q3_exact = plane_ode(case, sol.t[-1])
+        assert np.abs(f["z_b"] - z_s).max() <= 1e-12
+        errors.append(abs(q3[0] - q3_exact) / q3_exact)
+        steps.append(sol.steps)
+    return errors, steps
+
+
+def test_second_order_on_an_erodible_plane_follows_the_law_ode_at_order_two():
+    """The same layer at second order: its source weighs the layer above the bed at t + dt/2
+    (granular_erosion.half_step_bed). Measured: 0.85 / 0.21 / 0.053 % at CFL 0.2 / 0.1 / 0.05,
+    order 2.00; with the bed of the step's start the errors were the first-order ones."""
+    errors, steps = _plane_q3_errors(2, (0.2, 0.1, 0.05))
+    for k in range(2):
+        order = math.log(errors[k] / errors[k + 1]) / math.log(steps[k + 1] / steps[k])
+        assert 1.8 < order < 2.3, (errors, steps)
+    assert errors[-1] < 1e-3
 
 
 def test_uniform_layer_on_an_erodible_plane_follows_the_law_ode():
@@ -251,7 +278,7 @@ def test_dam_break_deposit_lies_between_the_stop_and_start_angles(order):
     at rest up to tan(slope) = sin 25 deg (22.91 deg) and a thick layer decelerates below
     tan(slope) = sin 20 deg (18.88 deg). The collapse comes to rest (every cell, exactly), with
     its fitted deposit slope and twice its standard error inside that band (measured: 21.16 +-
-    0.13 deg at order 1, 21.14 +- 0.03 at order 2). Without the deposition rate the layer
+    0.13 deg at order 1, 21.21 +- 0.04 at order 2). Without the deposition rate the layer
     overshoots the stop angle (12.7 deg): the rate, not the regularisation, decides the deposit.
     (Before the static bed failed along Rankine's plane, i.e. with the bed bounded by the
     surface's own angle at rest: 14.5 deg, below the band.)"""
@@ -288,7 +315,7 @@ REST_METRICS = ("largest_erosion_m", "largest_speed_m_s", "kinetic_rest_from_s",
 @pytest.mark.parametrize("order, metric", [
     pytest.param(o, k, marks=pytest.mark.xfail(
         strict=True, reason="the requirement is exceeded here: rest_layer x 10 lowers the second-order peak "
-        "speed (the first snapshot's, at the foot of the initial face) by 11.4 %; docs/granular-model.md"))
+        "speed (the first snapshot's, at the foot of the initial face) by 11.2 %; docs/granular-model.md"))
     if (o, k) == (2, "largest_speed_m_s") else (o, k)
     for o in (1, 2) for k in REST_METRICS])
 def test_erodible_dam_break_does_not_depend_on_the_resting_layer(order, metric):
