@@ -51,9 +51,10 @@ def work(job: Path, ranks: int, analysis: dict, analysis_key: str, verdicts_done
 
 
 def _run_and_analyse(job: Path, ranks: int, analysis: dict, verdicts_done: tuple[str, ...] = ()) -> dict:
+    from dem.simulation.continuation import continue_run
     from dem.simulation.run import RunRecord, run_scene  # LAMMPS only inside the job's process
     from dem.simulation.scene import Scene
-    from workflows.jobs import code_version
+    from workflows.jobs import code_version, continued_job
 
     code = code_version()    # before the run: the checkout may move while a long job runs
     scene = Scene.from_toml(job / "scene.toml")
@@ -67,12 +68,20 @@ def _run_and_analyse(job: Path, ranks: int, analysis: dict, verdicts_done: tuple
         reused = True
     else:
         resume = (run_dir / "restart" / "state.json").exists()
+        donor = None if resume else continued_job(job, scene)
+        if donor is not None:
+            # the same scene with a longer flow time: go on from that job's newest restart
+            continue_run(donor[0] / "run", donor[1], scene, run_dir)
+            resume = True
         record = run_scene(scene, run_dir, np=ranks, progress=False, resume=resume)
         reused = False
     state = {"status": "done", "verdict": record.verdict, "run_reason": record.reason,
              "run_wall_time": record.wall_time, "simulated_time": record.simulated_time,
              "steps": record.steps, "n_particles": record.n_particles, "n_frames": record.n_frames,
              "run_reused": reused, "code": code}
+    continued = _continued_from(run_dir)
+    if continued:
+        state["continued_from"] = continued
     if not record.particles:
         if record.verdict in verdicts_done:
             # the verdict is the measurement (the campaign says so): done, with nothing to analyse
@@ -82,6 +91,15 @@ def _run_and_analyse(job: Path, ranks: int, analysis: dict, verdicts_done: tuple
         return state
     _analyse(scene, run_dir, job / "analysis", analysis)
     return state
+
+
+def _continued_from(run_dir: Path) -> dict | None:
+    """The record of the job this job's run continues (its state.json keeps it), or None."""
+    path = run_dir / "restart" / "state.json"
+    try:
+        return json.loads(path.read_text()).get("continued_from") if path.exists() else None
+    except ValueError:
+        return None
 
 
 def _analyse(scene, run_dir: Path, out: Path, options: dict) -> None:

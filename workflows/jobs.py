@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from granflow_io import write_text
-from workflows.job_lock import HEARTBEAT, claim, heartbeat, read_claim, release
+from workflows.job_lock import HEARTBEAT, claim, heartbeat, is_stale, read_claim, release
 
 ROOT = Path(__file__).resolve().parents[1]
 # Signals with which people stop a job: it stays pending. SIGKILL (the out-of-memory killer,
@@ -57,6 +57,36 @@ def job_state(job_dir: Path) -> dict:
         return json.loads(marker.read_text())
     except ValueError:
         return {"status": "pending"}
+
+
+def continued_job(job_dir: Path, scene):
+    """(folder, Scene) of the sibling job (OUT/jobs/*) whose run this job's scene continues
+    (``dem.simulation.continuation``: the same scene with a longer flow time), with a restart to
+    resume; the one furthest on when several; None when there is none. Only jobs nobody runs
+    (finished, or stopped: no live claim): a running one rewrites its restart while it would be
+    copied."""
+    from dem.simulation.continuation import RESUMABLE, continuable
+    from dem.simulation.scene import Scene, SceneError
+
+    job_dir = Path(job_dir)
+    best = None
+    for other in sorted(job_dir.parent.iterdir()):
+        state_path = other / "run" / "restart" / "state.json"
+        if other == job_dir or not state_path.exists():
+            continue
+        held = read_claim(other)
+        if not (other / "job.json").exists() and held is not None and not is_stale(held):
+            continue
+        try:
+            old = Scene.from_toml(other / "scene.toml")
+            state = json.loads(state_path.read_text())
+        except (OSError, ValueError, SceneError):
+            continue
+        if continuable(old, scene) is None or state.get("next") not in RESUMABLE:
+            continue
+        if best is None or state.get("step", 0) > best[2]:
+            best = (other, old, state.get("step", 0))
+    return None if best is None else best[:2]
 
 
 def driver_alive(driver: tuple[str, int] | None) -> bool:

@@ -97,6 +97,7 @@ class _Runner:
         self.phases: dict[str, dict] = {}
         self.warnings: list[str] = preflight.warnings(scene)
         self.phase = "setup"
+        self.continued_from = None     # the run this one continues (state.json, continuation.py)
         self.lmp = None
         self.rank = 0
         self.wall0 = time.perf_counter()
@@ -165,6 +166,10 @@ class _Runner:
             todo = names[names.index(state["next"]):]
             self.phases = state.get("phases", {})
             self.warnings.append(f"resumed from {state['file']} at step {self.step}")
+            self.continued_from = c = state.get("continued_from")
+            if c:
+                self.warnings.append(f"continues scene {c['scene_id']}'s run from its restart at step {c['step']} "
+                                     f"(differing only in {c['extends']}; dem.simulation.continuation)")
         self.version = lammps_version(self.lmp)
         self._last_progress = (time.perf_counter(), self.step)
         self.arrest_velocity = rc.arrest_speed * math.sqrt(GRAVITY * s.d)
@@ -449,6 +454,8 @@ class _Runner:
                      "scene_id": self.scene.id, "phases": self.phases}
             if flow is not None:
                 state["flow"] = flow
+            if self.continued_from:
+                state["continued_from"] = self.continued_from     # kept by every later restart
             write_text(restart_dir / "state.json", json.dumps(state, indent=2))
 
     def _load_state(self, restart_dir: Path):

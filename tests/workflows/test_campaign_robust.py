@@ -166,3 +166,27 @@ def test_a_job_stopped_with_sigterm_stays_pending_and_resumes(campaign_file, tmp
     assert job_state(job)["status"] == "pending" and not (job / "job.json").exists()
     run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
     assert run.done == [job.name] and job_state(job)["status"] == "done"
+
+
+def test_a_job_given_a_longer_flow_time_continues_the_job_that_ran_out_of_it(campaign_file, tmp_path):
+    """The campaign file raises a job's flow time after its run ended without a steady verdict:
+    the new job (another scene id) goes on from the old job's newest restart instead of settling
+    again (dem.simulation.continuation), and says so in job.json and run.json."""
+    out = tmp_path / "out"
+    sweep = '"run.flow_time" = [{}]\n"run.sample_unsteady" = [false]\n"run.restart_interval" = [0.01]'
+    first = campaign_file(sweep.format(0.03), name="a")
+    run_campaign(Campaign.from_toml(first), out, workers=1, log=lambda m: None)
+    old = out / "jobs" / Campaign.from_toml(first).scenes()[0].id
+    assert job_state(old)["status"] == "failed"            # its flow time ran out: nothing sampled
+    old_run = json.loads((old / "run" / "run.json").read_text())
+    first.write_text(first.read_text().replace("[0.03]", "[0.06]"))
+    run_campaign(Campaign.from_toml(first), out, workers=1, log=lambda m: None)
+    new = out / "jobs" / Campaign.from_toml(first).scenes()[0].id
+    assert new != old
+    state = job_state(new)
+    assert state["continued_from"]["scene_id"] == old.name
+    assert state["continued_from"]["extends"] == "run.flow_time 0.03 -> 0.06 s"
+    new_run = json.loads((new / "run" / "run.json").read_text())
+    assert new_run["phases"]["settle"] == old_run["phases"]["settle"]        # not settled again
+    assert any(f"continues scene {old.name}'s run" in w for w in new_run["warnings"])
+    assert new_run["simulated_time"] > old_run["simulated_time"]
