@@ -100,7 +100,9 @@ def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     if z_b > z:
         z_new = max(z_new, z_b)          # the closure's layer does not reach z_s: deposition
     z_new = max(floor, min(z_new, top, stable))
-    if z_new <= z_b or z_new <= z:
+    if z_new <= z_b or z_new <= z or not w > 0.0:
+        # (a layer without solids, W = 0, has nothing to bury: the second-order half step's
+        # predicted layer can be one, where the new state's would have arrested)
         return z_new, q_new[2]
     # the rate buried the lowest part of the flowing layer: its grains stop on the bed and take
     # their momentum with them (the layer above keeps U; the momentum goes to the bed, a sink
