@@ -6,13 +6,13 @@ reached its cap without a steady verdict need not be repeated from the settling:
 the longer cap (another job id) takes the old run's newest flow restart and its steady-test
 history and goes on. Every other field changes the trajectory and is refused.
 
-    reason = continuable(old_scene, new_scene)       # None: not continuable (and why, below)
+    what = continuable(old_scene, new_scene)         # "run.flow_time 12 -> 24 s", or None
     continue_run(old_run_dir, old_scene, new_scene, new_run_dir)
 
 The new run folder gets the old restart and a state.json in the new scene's name that records
-where it came from (``continued_from``: the old job, its step, simulated time and flow time); the
-run then resumes as from its own restart (``dem.simulation.run``) and says so in run.json's
-warnings.
+where it came from (``continued_from``: the old scene's id, its step, the flow steps done and its
+flow time); the run then resumes as from its own restart (``dem.simulation.run``) and says so in
+run.json's warnings.
 """
 from __future__ import annotations
 
@@ -40,9 +40,7 @@ def _without_caps(scene: Scene) -> dict:
 def continuable(old: Scene, new: Scene) -> str | None:
     """A one-line description of what the new scene extends (``run.flow_time 12 -> 24 s``), or None
     when the new scene is not the old one with a longer flow time."""
-    if old.id == new.id or _without_caps(old) != _without_caps(new):
-        return None
-    if not new.run.flow_time > old.run.flow_time:
+    if _without_caps(old) != _without_caps(new) or not new.run.flow_time > old.run.flow_time:
         return None
     return f"run.flow_time {old.run.flow_time:g} -> {new.run.flow_time:g} s"
 
