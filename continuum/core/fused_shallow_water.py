@@ -43,14 +43,14 @@ NOT_ADMISSIBLE = 1  # a step stayed inadmissible after every retry
 COURANT = 2        # a step's Courant number stayed above cfl_max after every retry
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _speeds(q, h_dry, g):
     """(max(h, 0), velocity, sqrt(g max(h, 0))) of a state, as the model's kernels compute them."""
     h = max(q[0], 0.0)
     return h, sw.velocity(q[0], q[1], h_dry), math.sqrt(g * h)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _rusanov(ql, qr, fl, fr, sl_state, sr_state, p):
     """``riemann._rusanov`` on shallow water with both sides' (h+, u, c) known."""
     a = path_jump_fluxes(SHALLOW_WATER, ql, qr, fl, fr, p)
@@ -63,7 +63,7 @@ def _rusanov(ql, qr, fl, fr, sl_state, sr_state, p):
     return dm, dp, s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _interface(solver, ql, qr, fl, fr, spl, spr, p, geometry, i):
     """(D-, D+, s) at the interface between cells i and i + 1."""
     if solver == RUSANOV and ql[2] == qr[2] and geometry[i, 0] == geometry[i + 1, 0]:
@@ -73,7 +73,7 @@ def _interface(solver, ql, qr, fl, fr, spl, spr, p, geometry, i):
                                with_geometry(p, geometry[i + 1, 0], geometry[i + 1, 1]))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def advance_first_order(solver, q, q_new, p, geometry, dt, dx, ng, boundary_flux):
     """``scheme.advance`` for shallow water at first order (same arguments without the model,
     order and limiter, same return values), each cell's velocity and wave speed computed once."""
@@ -164,7 +164,7 @@ def _from_bits(typingctx, x):
     return types.float64(types.int64), codegen
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _speed_key(s):
     """A speed as an integer that orders as ``if s > largest: largest = s`` from largest = 0.0
     does: the bits of a float >= +0.0 order as the float, a negative float or -0.0 has the sign
@@ -330,7 +330,7 @@ def _flat_rusanov(q, q_new, p, geometry, dt, dx, ng, boundary_flux, w):
     return smax, s_new, bad, 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def flat_channel(q, geometry, ng):
     """Whether every interface the step sees (cells ng - 1 .. ng + n) has one bed and one width,
     and the two ghosts a finite depth >= 0 (as the interior has)."""
@@ -342,7 +342,7 @@ def flat_channel(q, geometry, ng):
         and q[ng + n, 0] >= 0.0 and math.isfinite(q[ng, 2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def run_steps(solver, q, q_new, p, geometry, dx, ng, cfl, cfl_max, max_retries, t, target, dt_prev, s,
               max_steps, kind_left, kind_right, value_left, mask_left, value_right, mask_right, momentum,
               boundary_flux, boundary_in):

@@ -296,7 +296,8 @@ def advance_granular(solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, 
             # state's speed check below stays on qn, as in scheme.advance)
             gc.store_row(rows_new, i, gc.cell_row(stored, p_new, r0[gc.ROW_LO], r0[gc.ROW_HI], h_near, newton))
         if bad < 0:
-            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
+            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])
+                    and math.isfinite(p_new[P_GEOMETRY])) \
                     or not admissible(qn, p_new):
                 bad = i - ng
             else:

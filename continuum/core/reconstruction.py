@@ -10,7 +10,7 @@ MC = 2
 LIMITERS = {"minmod": MINMOD, "vanleer": VAN_LEER, "mc": MC}
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def limited_slope(limiter, d_minus, d_plus):
     """Limited cell slope (times dx) from the backward and forward differences."""
     if d_minus * d_plus <= 0.0:

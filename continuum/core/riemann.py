@@ -49,18 +49,18 @@ SOLVERS = {
 }
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _along(ql, dq, s):
     return (ql[0] + s * dq[0], ql[1] + s * dq[1], ql[2] + s * dq[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def path_jump(model, ql, qr, p):
     """F(qr) - F(ql) + Gauss-Legendre integral of B(psi) dq: the 'A dq' of the segment."""
     return path_jump_fluxes(model, ql, qr, mt.flux(model, ql, p), mt.flux(model, qr, p), p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def path_jump_fluxes(model, ql, qr, fl, fr, p):
     """``path_jump`` with the end-point fluxes already known (the scheme reuses them)."""
     a0 = fr[0] - fl[0]
@@ -82,14 +82,14 @@ def path_jump_fluxes(model, ql, qr, fl, fr, p):
     return (a0, a1, a2)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _rusanov(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
     return rusanov_of(a, max(abs(sl), abs(sr)), mt.dissipation_jump(model, ql, qr, p))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def rusanov_of(a, s, j):
     """Rusanov's (D-, D+, s) from the path jump a, the speed s and the jump its viscosity acts on."""
     dm = (0.5 * (a[0] - s * j[0]), 0.5 * (a[1] - s * j[1]), 0.5 * (a[2] - s * j[2]))
@@ -97,7 +97,7 @@ def rusanov_of(a, s, j):
     return dm, dp, s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _osher(model, ql, qr, fl, fr, p):
     if mt.momentum_reverses(model, ql, qr, p):
         # along the straight path the momentum passes through zero, where a granular state is
@@ -108,7 +108,7 @@ def _osher(model, ql, qr, fl, fr, p):
     return osher_of(model, ql, qr, a, mt.bed_jump(model, ql, qr, p), max(abs(sl), abs(sr)), p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def osher_of(model, ql, qr, a, b, s, p):
     """DOT Osher's (D-, D+, s) from the path jump a, the bed-step strength b and the speed s:
     |A| integrated along the straight segment by 3-point Gauss-Legendre."""
@@ -125,14 +125,14 @@ def osher_of(model, ql, qr, a, b, s, p):
     return dm, dp, s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _hllem(model, ql, qr, fl, fr, p):
     a = path_jump_fluxes(model, ql, qr, fl, fr, p)
     sl, sr = mt.signal_speeds(model, ql, qr, p)
     return hllem_of(ql, qr, a, sl, sr, mt.intermediate_field(model, ql, qr, p))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def hllem_of(ql, qr, a, sl, sr, field):
     """HLLEM's (D-, D+, s) from the path jump a, the signal-speed bounds (sl, sr) and the
     intermediate field (present, lambda, r, strength)."""
@@ -168,7 +168,7 @@ def hllem_of(ql, qr, a, sl, sr, field):
     return dm, dp, smax
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _solve(solver, model, ql, qr, fl, fr, p):
     if solver == RUSANOV:
         return _rusanov(model, ql, qr, fl, fr, p)
@@ -177,7 +177,7 @@ def _solve(solver, model, ql, qr, fl, fr, p):
     return _hllem(model, ql, qr, fl, fr, p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def fluctuations_fluxes(solver, model, ql, qr, fl, fr, pl, pr):
     """(D-, D+, signal speed) for the interface (ql, qr) whose fluxes fl, fr are known; pl, pr
     are the two cells' parameter tuples (their geometry: width, model field).
@@ -216,7 +216,7 @@ def fluctuations_fluxes(solver, model, ql, qr, fl, fr, pl, pr):
     return dm, dp, s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def fluctuations(solver, model, ql, qr, p):
     """(D-, D+, signal speed) for the interface (ql, qr) of two cells of the same geometry p."""
     return fluctuations_fluxes(solver, model, ql, qr, mt.flux(model, ql, p), mt.flux(model, qr, p), p, p)

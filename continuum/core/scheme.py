@@ -42,14 +42,14 @@ FIELD_FLOOR = 2      # the field's fixed floor (the rigid base under the erosion
 EVOLVING_FIELD = 3   # the field after the step being computed
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _load(a, i):
     # np.float64, not float(): numba's float() keeps a float32 a float32, and the kernels then
     # did part of their arithmetic in single precision on float32 storage
     return (np.float64(a[i, 0]), np.float64(a[i, 1]), np.float64(a[i, 2]))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _store(a, i, q):
     a[i, 0] = q[0]
     a[i, 1] = q[1]
@@ -59,7 +59,7 @@ def _store(a, i, q):
 NO_JUMP = (0.0, 0.0, 0.0)   # a first-order cell: constant, no jump across itself
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def conservative_update(q0, r, dp_prev, dm, a):
     """The cell's state after the step's fluctuations, before its sources: q0 - (dt/dx) (D+ of
     its left interface + D- of its right one + a, the path jump across the cell's own
@@ -69,7 +69,7 @@ def conservative_update(q0, r, dp_prev, dm, a):
             q0[2] - r * (dp_prev[2] + dm[2] + a[2]))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right, mask_right, momentum):
     """Fill ghost cells for transmissive, wall, periodic or inflow boundaries.
 
@@ -123,7 +123,7 @@ def fill_ghosts(q, ng, kind_left, kind_right, value_left, mask_left, value_right
 # ran shallow water at half speed). One line per registered model id.
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def max_speed(model, q, p, geometry, ng):
     """Largest |eigenvalue| over the interior cells (for choosing dt)."""
     if model == 0:
@@ -131,7 +131,7 @@ def max_speed(model, q, p, geometry, ng):
     return _max_speed(1, q, p, geometry, ng)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _max_speed(model, q, p, geometry, ng):
     literally(model)
     s = 0.0
@@ -142,7 +142,7 @@ def _max_speed(model, q, p, geometry, ng):
     return s
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _seen_from(model, w, q, p_from, p_to):
     """A neighbour's reconstruction variables as the cell of ``p_to`` takes its slopes: its own
     ``w`` where the geometry is the same, else its state moved onto that cell's geometry."""
@@ -154,7 +154,7 @@ def _seen_from(model, w, q, p_from, p_to):
     return mt.to_reconstruction(model, qm, p_to)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _faces(model, limiter, wm, w0, wp, q0, p, half, half_dt):
     """Boundary-extrapolated, half-step-evolved (left, right) face states of one cell."""
     s0 = 0.5 * limited_slope(limiter, w0[0] - wm[0], wp[0] - w0[0])
@@ -176,7 +176,7 @@ def _faces(model, limiter, wm, w0, wp, q0, p, half, half_dt):
     return ql, qr
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux):
     """See ``_advance``; specialised on the model id."""
     if model == 0:
@@ -184,7 +184,7 @@ def advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, bo
     return _advance(1, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, boundary_flux):
     """One step from q (ghosts filled) into q_new (interior cells), in one pass.
 
@@ -291,7 +291,8 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
             p_new = mt.with_geometry(p, geometry[i, 0], z_new)
         _store(q_new, i, qn)
         if bad < 0:
-            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])) \
+            if not (math.isfinite(qn[0]) and math.isfinite(qn[1]) and math.isfinite(qn[2])
+                    and math.isfinite(p_new[mt.P_GEOMETRY])) \
                     or not mt.admissible(model, qn, p_new):
                 bad = i - ng
             else:
@@ -306,7 +307,7 @@ def _advance(model, solver, order, limiter, q, q_new, p, geometry, dt, dx, ng, b
     return smax, s_new, bad, removed
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def first_bad_cell(model, q, p, ng):
     """Index (interior numbering) of the first non-finite or inadmissible cell, or -1."""
     for i in range(ng, q.shape[0] - ng):

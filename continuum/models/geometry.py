@@ -25,7 +25,7 @@ P_GEOMETRY = 23    # the model's second geometry field
 GEOMETRY_SLOTS = (P_WIDTH, P_GEOMETRY)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def with_geometry(p, width, field):
     """The parameter tuple p with one cell's geometry in its slots. Spelled out element by
     element: LLVM then keeps the tuple in registers (numba's tuple_setitem goes through a stack

@@ -49,15 +49,18 @@ Parameters p: see the P_* indices; built by ``continuum.models.registry``. The k
 take and return 3-tuples (the core's interface, docs/contracts.md); the
 Jacobian is computed as a 9-tuple so eigenvalues stay off the heap too.
 
-The kernels of the granular modules (this one, ``granular_cells``, ``granular_waves``,
-``granular_friction`` and ``continuum.core.granular_step``) are compiled with
-error_model="numpy": a division by zero gives inf or nan instead of raising. numba's default
-tests every divisor and raises from there, a branch per division, and the granular step does
-twenty to thirty divisions per cell (5 to 10 % of its time, docs/continuum-core.md). None of
-them divides by a quantity that can be 0: each divisor is bounded away from it by the recovery
-(h >= h_r, M_e >= M_r > 0, W floored in ``_inv_w``, alpha >= a_f > 0) or tested just before
-(Newton's p', the eigenvectors' l . r); a non-finite state would be refused by the step's
-check of the new state all the same.
+Every kernel of ``continuum`` (this module's, the shallow-water model's and the shared core's:
+``scheme``, ``riemann``, ``model_table``) is compiled with error_model="numpy": a division by
+zero gives inf or nan instead of raising. numba's default tests every divisor and raises from
+there, a branch per division, and the granular step does twenty to thirty divisions per cell
+(5 to 10 % of its time, docs/continuum-core.md). The choice is stated on every kernel, not left
+to numba: a kernel that does not state it inherits its first caller's, and numba's disk cache
+keeps that compile for every later caller, so a shared kernel would raise or return inf
+depending on which model ran first on the machine (tests/test_architecture.py checks it).
+None of the granular divisions divides by a quantity that can be 0: each divisor is bounded
+away from it by the recovery (h >= h_r, M_e >= M_r > 0, W floored in ``_inv_w``, alpha >= a_f > 0)
+or tested just before (Newton's p', the eigenvectors' l . r); a non-finite state, or static bed,
+is refused by the step's check of the new state all the same.
 """
 from __future__ import annotations
 

@@ -56,7 +56,7 @@ from continuum.models.granular import (
 )
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def along_surface(slope):
     """sin(theta) of a surface of slope tan(theta) = ``slope``: gravity along it per unit weight.
     The shallow model's drive, the slope itself, is its small-slope form and grows without bound
@@ -65,7 +65,7 @@ def along_surface(slope):
     return slope / (1.0 + slope * slope) ** 0.5
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     """(z_s, Q3) after one step: q_new the cell after the friction and arrest, q_minus / q_plus
     its neighbours at the start of the step (their surfaces give the slope) and z_minus / z_plus
@@ -113,7 +113,7 @@ def bed_update(q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     return z_new, q_new[2] * min(max(keep, 0.0), 1.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def half_step_bed(q0, q_half, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     """The static bed at t + dt/2 for the second-order source step of a cell that moves (q0 its
     state at the start of the step, q_half its predicted state at t + dt/2): ``bed_update`` over
@@ -129,7 +129,7 @@ def half_step_bed(q0, q_half, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus
     return z
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def initial_bed(q, p, geometry, out):
     """Initial z_s of each row of q (geometry rows: width, rigid base): the bed of the initial
     state (for material at rest eta - h_r: the flowing depth then grows only by erosion)."""

@@ -47,7 +47,7 @@ N_VARS = 3  # every registered model has three conserved components
 _ZERO = (0.0, 0.0, 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def flux(model, q, p):
     if model == SHALLOW_WATER:
         return sw.flux(q, p)
@@ -56,7 +56,7 @@ def flux(model, q, p):
     return _ZERO
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ncp(model, q, dq, p):
     if model == SHALLOW_WATER:
         return sw.ncp(q, dq, p)
@@ -65,7 +65,7 @@ def ncp(model, q, dq, p):
     return _ZERO
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ncp_integral(model, ql, qr, p):
     """(closed, integral): the non-conservative product integrated along the model's own path
     from ql to qr where it has a closed form (granular: linear in (eta, h, C) between states of
@@ -76,7 +76,7 @@ def ncp_integral(model, ql, qr, p):
     return False, _ZERO
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def jacobian(model, q, p, a):
     if model == SHALLOW_WATER:
         sw.jacobian(q, p, a)
@@ -84,7 +84,7 @@ def jacobian(model, q, p, a):
         gw.jacobian(q, p, a)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def eigenvalues(model, q, p):
     if model == SHALLOW_WATER:
         return sw.eigenvalues(q, p)
@@ -93,7 +93,7 @@ def eigenvalues(model, q, p):
     return _ZERO
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def max_abs_speed(model, q, p):
     if model == SHALLOW_WATER:
         return sw.max_abs_speed(q, p)
@@ -102,7 +102,7 @@ def max_abs_speed(model, q, p):
     return 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def signal_speeds(model, ql, qr, p):
     if model == SHALLOW_WATER:
         return sw.signal_speeds(ql, qr, p)
@@ -111,7 +111,7 @@ def signal_speeds(model, ql, qr, p):
     return 0.0, 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def abs_matrix_times(model, q, dq, b, p):
     """|A(q)| dq; b is the interface's bed-step strength (``bed_jump``), used by the granular model."""
     if model == SHALLOW_WATER:
@@ -121,7 +121,7 @@ def abs_matrix_times(model, q, dq, b, p):
     return _ZERO
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def intermediate_field(model, ql, qr, p):
     """(present, lambda, r, strength) of the intermediate wave across (ql, qr)."""
     if model == SHALLOW_WATER:
@@ -131,7 +131,7 @@ def intermediate_field(model, ql, qr, p):
     return False, 0.0, _ZERO, 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def momentum_reverses(model, ql, qr, p):
     """Whether the straight path from ql to qr crosses a singular rest state (granular: the
     momentum changes sign, as against a wall); the Osher solver then falls back to Rusanov."""
@@ -140,7 +140,7 @@ def momentum_reverses(model, ql, qr, p):
     return False
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bed_jump(model, ql, qr, p):
     """Bed-step strength across (ql, qr) for the Osher solver (granular model; 0 otherwise)."""
     if model == GRANULAR:
@@ -148,7 +148,7 @@ def bed_jump(model, ql, qr, p):
     return 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def hydrostatic_states(model, ql, qr, pl, pr):
     """(changed, ql*, qr*, B*, field*, thrust_l, thrust_r): the states and the one geometry (width,
     model field) the Riemann solver sees at an interface whose sides have the parameter tuples
@@ -162,7 +162,7 @@ def hydrostatic_states(model, ql, qr, pl, pr):
     return False, ql, qr, pl[P_WIDTH], pl[P_GEOMETRY], _ZERO, _ZERO
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def dissipation_jump(model, ql, qr, p):
     if model == SHALLOW_WATER:
         return sw.dissipation_jump(ql, qr, p)
@@ -171,7 +171,7 @@ def dissipation_jump(model, ql, qr, p):
     return _ZERO
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def to_reconstruction(model, q, p):
     if model == SHALLOW_WATER:
         return sw.to_reconstruction(q, p)
@@ -180,7 +180,7 @@ def to_reconstruction(model, q, p):
     return q
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def from_reconstruction(model, w, p):
     if model == SHALLOW_WATER:
         return sw.from_reconstruction(w, p)
@@ -189,7 +189,7 @@ def from_reconstruction(model, w, p):
     return w
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def admissible(model, q, p):
     if model == SHALLOW_WATER:
         return sw.admissible(q, p)
@@ -198,7 +198,7 @@ def admissible(model, q, p):
     return True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def predictor_source(model, q_before, q_after, p, dt):
     """A second-order face state after the predictor's jump, with the stiff source over dt
     (granular friction; none otherwise)."""
@@ -207,7 +207,7 @@ def predictor_source(model, q_before, q_after, p, dt):
     return q_after
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def face_admissible(model, qf, q0, p):
     """Whether a reconstructed or predicted face state qf of cell q0 may be used (else the cell
     falls back to first order)."""
@@ -216,7 +216,7 @@ def face_admissible(model, qf, q0, p):
     return admissible(model, qf, p)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def source_step(model, q, q_old, q_half, p, dt, second):
     """Pointwise source update over dt of the hyperbolic update q of the cell q_old, whose
     state at t + dt/2 is q_half (second order): (new state, mixture volume removed)."""
@@ -227,7 +227,7 @@ def source_step(model, q, q_old, q_half, p, dt, second):
     return q, 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def on_neighbour_geometry(model, q, p_from, p_to):
     """(moved, q'): a neighbour's state as seen from a cell of other geometry, for the slopes of
     the second-order reconstruction (shallow water: moved along a steady flow onto the width;
@@ -237,7 +237,7 @@ def on_neighbour_geometry(model, q, p_from, p_to):
     return False, q
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def bed_update(model, q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     """(the cell's geometry field (P_GEOMETRY), its Q3) after a step whose new state is q_new,
     with the neighbours q_minus, q_plus at the start of the step (granular: the static-bed
@@ -248,7 +248,7 @@ def bed_update(model, q_new, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus)
     return p[P_GEOMETRY], q_new[2]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def half_step_bed(model, q0, q_half, q_minus, q_plus, p, dt, dx, floor, z_minus, z_plus):
     """The geometry field at t + dt/2 the second-order source step weighs (granular:
     ``granular_erosion.half_step_bed``); other models keep theirs."""

@@ -29,7 +29,7 @@ P_MANNING = 2      # Manning's n [s m^-1/3] (0: no bed friction)
 P_WALLS = 3        # 1: the side walls count in the wetted perimeter, R = B h / (B + 2 h); 0: R = h
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def velocity(h, hu, h_dry):
     # Desingularised velocity: hu/h away from dry cells, smoothly to 0 as h -> 0,
     # so that nearly dry cells never produce huge speeds from round-off in hu.
@@ -40,7 +40,7 @@ def velocity(h, hu, h_dry):
     return 2.0 * h * hu / (h * h + h_dry * h_dry)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def primitives(q, h_dry, out):
     """(h, u, b, eta) of the rows of q into the columns of out, in float64; u as ``velocity``, and
     0 where h is not > 0 (a NaN depth included). One pass: the snapshot of a 1e6-cell run took as
@@ -57,25 +57,25 @@ def primitives(q, h_dry, out):
         out[3, i] = h + b
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def flux(q, p):
     return flux_with_velocity(q, velocity(q[0], q[1], p[P_H_DRY]), p[P_GRAVITY])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def flux_with_velocity(q, u, g):
     """The flux of q whose (desingularised) velocity u is known (the fused first-order step
     computes it once per cell)."""
     return (q[1], q[1] * u + 0.5 * g * q[0] * q[0], 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def ncp(q, dq, p):
     """B(q) dq: the bed-slope force g h db."""
     return (0.0, p[P_GRAVITY] * q[0] * dq[2], 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def jacobian(q, p, a):
     """Quasi-linear matrix A = dF/dq + B(q), written into the 3x3 array a."""
     h = q[0]
@@ -88,20 +88,20 @@ def jacobian(q, p, a):
     a[1, 2] = c2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def eigenvalues(q, p):
     u = velocity(q[0], q[1], p[P_H_DRY])
     c = math.sqrt(p[P_GRAVITY] * max(q[0], 0.0))
     return (u - c, 0.0, u + c)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def max_abs_speed(q, p):
     u = velocity(q[0], q[1], p[P_H_DRY])
     return abs(u) + math.sqrt(p[P_GRAVITY] * max(q[0], 0.0))
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def signal_speeds(ql, qr, p):
     """Bounds (s_left, s_right) of the wave speeds of the Riemann problem (ql, qr).
 
@@ -116,7 +116,7 @@ def signal_speeds(ql, qr, p):
                             hr, velocity(hr, qr[1], h_dry), math.sqrt(g * hr), h_dry)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def signal_speeds_of(hl, ul, cl, hr, ur, cr, h_dry):
     """``signal_speeds`` from each side's depth max(h, 0), velocity and wave speed sqrt(g h)
     (the fused first-order step computes them once per cell)."""
@@ -134,7 +134,7 @@ def signal_speeds_of(hl, ul, cl, hr, ur, cr, h_dry):
     return min(ul - cl, u_roe - c_roe), max(ur + cr, u_roe + c_roe)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def abs_matrix_times(q, dq, p):
     """|A(q)| dq from the eigen-decomposition of A (for the Osher/DOT solver).
 
@@ -163,7 +163,7 @@ def abs_matrix_times(q, dq, p):
     return (l1 + l3, l1 * (u - c) + l3 * (u + c), 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def intermediate_field(ql, qr, p):
     """The stationary (bed-step) field for HLLEM across (ql, qr): (present, lambda, r,
     strength) with the strength l . dq, l . r = 1, at the mean state.
@@ -181,7 +181,7 @@ def intermediate_field(ql, qr, p):
     return True, 0.0, (c2, 0.0, den), (qr[2] - ql[2]) / den
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _climbed_depth(h, hu, u, db, g):
     """Depth of the flow (h, hu) after climbing db >= 0 at constant discharge and energy
     u^2/2 + g (h + b), on the flow's own branch (sub- or supercritical); -1 if it cannot
@@ -215,7 +215,7 @@ def _climbed_depth(h, hu, u, db, g):
     return d
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def _moved(q, b_star, width, w_star, g, h_dry):
     """The state q of a cell of width ``width`` moved onto the bed b_star >= b and the width
     w_star <= width: (q*, thrust per unit length of channel), see ``hydrostatic_states``."""
@@ -233,7 +233,7 @@ def _moved(q, b_star, width, w_star, g, h_dry):
     return (d, d * u, b_star), (0.0, 0.5 * g * (width * h * h - w_star * d * d), 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def on_width(q, p_from, p_to):
     """The state q of a cell of width B_from as a steady flow carries it into the width B_to of
     a neighbouring cell (same bed): (moved, q'). Subcritical moving water keeps its discharge
@@ -263,7 +263,7 @@ def on_width(q, p_from, p_to):
     return True, (d, q_to, q[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def hydrostatic_states(ql, qr, pl, pr):
     """Interface states on a common bed b* = max(b_l, b_r) and width B* = min(B_l, B_r) for a
     bed or width step: a lower or wider side's state is moved onto (b*, B*), the other is kept.
@@ -308,7 +308,7 @@ def hydrostatic_states(ql, qr, pl, pr):
     return True, ql_star, qr_star, w_star, 0.0, tl, tr
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def dissipation_jump(ql, qr, p):
     """The jump Rusanov's viscosity acts on: free surface, discharge, no bed.
 
@@ -317,7 +317,7 @@ def dissipation_jump(ql, qr, p):
     return ((qr[0] + qr[2]) - (ql[0] + ql[2]), qr[1] - ql[1], 0.0)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def to_reconstruction(q, p):
     """Reconstruct (eta, B u, b): eta is flat at rest, which keeps well-balancing; the velocity
     rather than the discharge, because near a shoreline a face depth can be far below the
@@ -328,18 +328,18 @@ def to_reconstruction(q, p):
     return (q[0] + q[2], p[P_WIDTH] * velocity(q[0], q[1], p[P_H_DRY]), q[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def from_reconstruction(w, p):
     h = w[0] - w[2]
     return (h, h * (w[1] / p[P_WIDTH]), w[2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def admissible(q, p):
     return q[0] >= 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, error_model="numpy")
 def source_step(q, p, dt):
     """Manning bed friction, semi-implicit (the bed slope is the non-conservative product);
     nearly dry cells get the desingularised momentum. Returns (new state, volume removed).

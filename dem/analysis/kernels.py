@@ -34,7 +34,7 @@ from numba import njit
 _PI = math.pi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def _corner_pos(a, b, R):
     """Integral of sqrt(R^2 - x^2 - z^2)_+ over 0 <= x <= a, 0 <= z <= b (a, b >= 0).
 
@@ -61,7 +61,7 @@ def _corner_pos(a, b, R):
     return _corner_inside(a, b, R)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def _corner_inside(a, b, R):
     # Valid for a, b >= 0 with a^2 + b^2 <= R^2.
     if a <= 0.0 or b <= 0.0:
@@ -81,7 +81,7 @@ def _corner_inside(a, b, R):
     return 0.5 * (first + boundary - rest)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def corner(a, b, R):
     """Signed corner integral: odd in a and in b, so rectangles combine by inclusion-exclusion."""
     sa = 1.0 if a >= 0.0 else -1.0
@@ -89,7 +89,7 @@ def corner(a, b, R):
     return sa * sb * _corner_pos(abs(a), abs(b), R)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def slab_fraction(lo, hi, R):
     """Fraction of a sphere's volume (centre 0, radius R) with lo < y < hi."""
     lo = min(max(lo, -R), R)
@@ -101,13 +101,13 @@ def slab_fraction(lo, hi, R):
     return v / (4.0 / 3.0 * _PI * R * R * R)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="python")
 def rect_volume(x1, x2, z1, z2, R):
     """Exact volume a sphere at the origin shares with [x1,x2] x R x [z1,z2]."""
     return 2.0 * (corner(x2, z2, R) - corner(x1, z2, R) - corner(x2, z1, R) + corner(x1, z1, R))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def _window_fraction(y, R, y_lo, y_len, period):
     # Fraction of a sphere centred at y inside [y_lo, y_lo + y_len] in a
     # periodic direction of length `period` (nearest images only).
@@ -120,7 +120,7 @@ def _window_fraction(y, R, y_lo, y_len, period):
     return f
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def _reference(ref_z, ref_v, ref_n, i, z, a):
     """Component a of column i's mean velocity at height z: piecewise linear through the points
     (ref_z[i, j], ref_v[i, j, a]), j < ref_n[i], extended linearly beyond the end points."""
@@ -138,7 +138,7 @@ def _reference(ref_z, ref_v, ref_n, i, z, a):
     return ref_v[i, j, a] + f * (ref_v[i, j + 1, a] - ref_v[i, j, a])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="python")
 def bin_frame(pos, vel, radius, mass, stress, select, x0, dx, nx, z0, dz, nz,
               y_lo, y_len, period, x_periodic, second, with_stress,
               vol, msum, mom, mom2, sts, mz, fluct, ref_z, ref_v, ref_n):
@@ -246,7 +246,7 @@ def bin_frame(pos, vel, radius, mass, stress, select, x0, dx, nx, z0, dz, nz,
     return outside
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def _strip_area(r, lo, hi):
     """Area of a disc (radius r, centre 0) with lo < z < hi."""
     lo = min(max(lo, -r), r)
@@ -256,13 +256,13 @@ def _strip_area(r, lo, hi):
     return _disc_primitive(hi, r) - _disc_primitive(lo, r)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="python")
 def _disc_primitive(t, r):
     # d/dt of this is the chord length 2 sqrt(r^2 - t^2).
     return t * math.sqrt(max(r * r - t * t, 0.0)) + r * r * math.asin(min(max(t / r, -1.0), 1.0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="python")
 def plane_area(pos, radius, select, plane_x, z0, dz, nz, y_lo, y_len, period, area):
     """Add the area of the discs cut from the spheres by the plane x = plane_x.
 
