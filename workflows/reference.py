@@ -51,6 +51,13 @@ def target_froude(ws, target: float = TARGET_WIDTH_OVER_D) -> float:
     return float(ws["Fr"].to_numpy(float)[at][0] if at.any() else ws["Fr"].to_numpy(float)[np.argmax(w)])
 
 
+def _run_at_target(ws, target: float = TARGET_WIDTH_OVER_D):
+    """The width series' run at the target width (within 2 %), or None."""
+    w = ws["scene.channel.width"].to_numpy(float)
+    at = np.flatnonzero(np.isclose(w, target, rtol=0.02))
+    return ws.iloc[at[0]] if at.size else None
+
+
 def fits(df, target: float = TARGET_WIDTH_OVER_D, froude: bool = True) -> dict:
     """The ratio law over the width series; with ``froude`` (and Fr varying along the series) a
     term linear in Fr too, read at ``target_froude``: each width runs at its own steady slope."""
@@ -82,27 +89,32 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
            f"(provenance: `{_rel(prov, ROOT)}`).", ""]
     f = fits(df)
     ws = width_series(df)
-    md += ["| quantity | thesis (10 cm, 133 d) | reference campaign at 133 d | 95 % interval | W -> infinity | "
-           "difference |", "|---|---|---|---|---|---|"]
+    run = _run_at_target(ws)
+    md += ["| quantity | thesis (10 cm, 133 d) | measured at 133 d (the run) | law at 133 d | 95 % interval (law) | "
+           "W -> infinity | difference |", "|---|---|---|---|---|---|---|"]
     for r in ("r_h", "r_U", "r_C"):
         fit = f[r]
+        # the run at the target is the measurement; the law (fitted to every width) is its check
+        measured = ("no run at 133 d" if run is None else f"{run[r]:.3g} +- {run[f'{r}_stderr']:.2g}")
         if not fit["converged"]:
-            md.append(f"| {r} | {THESIS[r]} | not fitted: {fit['reason']} | | | |")
+            md.append(f"| {r} | {THESIS[r]} | {measured} | not fitted: {fit['reason']} | | | |")
             continue
         at, ri = fit["at_target"], fit["r_inf"]
-        diff = at["value"] - THESIS[r]
+        diff = (at["value"] if run is None else run[r]) - THESIS[r]
         ext = fit.get("extrapolation") or {}
         far = (ext.get("factor") or {}).get("width_over_d", 1.0)
         # until the campaign reaches 133 d the value there is the law's extrapolation: say how far
         where = f" (extrapolated {far:.1f} x beyond the widest run)" if ext.get("outside") else ""
         if fit.get("rejected"):
             # a form the runs do not follow: its value at the target is not a measurement, say so
-            # beside the widest run's own value
+            # (beside the widest run's own value when no run is at the target)
             widest = ws.iloc[-1]
             where += (f"; **law rejected by the runs** (reduced chi^2 {fit['reduced_chi2']:.3g}, "
-                      f"p = {fit['p_value']:.1g}); widest run {widest['scene.channel.width']:.0f} d: "
-                      f"{widest[r]:.3g} +- {widest[f'{r}_stderr']:.2g}")
-        md.append(f"| {r} | {THESIS[r]} | {at['value']:.3g} +- {at['stderr']:.2g}{where} | "
+                      f"p = {fit['p_value']:.1g})")
+            if run is None:
+                where += (f"; widest run {widest['scene.channel.width']:.0f} d: "
+                          f"{widest[r]:.3g} +- {widest[f'{r}_stderr']:.2g}")
+        md.append(f"| {r} | {THESIS[r]} | {measured} | {at['value']:.3g} +- {at['stderr']:.2g}{where} | "
                   f"[{at['confidence_interval'][0]:.3g}, {at['confidence_interval'][1]:.3g}] | "
                   f"{ri['value']:.3g} | {diff:+.2g} ({diff / THESIS[r]:+.0%}) |")
     wide = ws.iloc[-1]
@@ -112,8 +124,11 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
             d = wide["scene.particles.diameter"]
             shown = "no plateau" if val is None or not np.isfinite(val) else f"{val / d:.3g} d"
             md.append(f"| wall influence ({label}) | about {THESIS[key]:.0f} d | {shown} at "
-                      f"{wide['scene.channel.width']:.0f} d | | | |")
+                      f"{wide['scene.channel.width']:.0f} d | | | | |")
     md.append("")
+    md += ["Measured: the run at 133 d, its block standard error. Law: the fit over every width of the series "
+           "read at 133 d, its standard error and 95 % confidence interval (Student t, the fit's degrees of "
+           "freedom). Difference: the measurement (or, without a run at 133 d, the law) minus the thesis.", ""]
     md += _law_note(ws, f, fits(df, froude=False))
     md += _width_table(ws)
     md += _slope_note(ws)
@@ -148,8 +163,8 @@ def _law_note(ws, f: dict, in_width: dict) -> list[str]:
     md = []
     if "b_Fr" in any_fit.get("terms", []):
         fr = ws["Fr"].to_numpy(float)
-        md += [f"Law: {any_fit['law']}, read at Fr = {target_froude(ws):.2f} (the widest run's until the 133 d run "
-               f"is shipped): the series changes the Froude number with the width (Fr {fr.min():.2f} to "
+        whose = "the 133 d run's" if _run_at_target(ws) is not None else "the widest run's: no run at 133 d yet"
+        md += [f"Law: {any_fit['law']}, read at Fr = {target_froude(ws):.2f} ({whose}): the series changes the Froude number with the width (Fr {fr.min():.2f} to "
                f"{fr.max():.2f}; each width runs at the slope where it is steady), so the fit takes both, as the "
                "issue asks. Against the runs' block standard errors (chi^2; rejected below p = 1e-3): "
                + "; ".join(f"{r} {quality(f[r])}" for r in f) + ". The law in d/W alone: "

@@ -36,6 +36,9 @@ def test_section_reports_the_law_at_133_d_beside_the_thesis(tmp_path):
         value = float(re.search(r"\| ([0-9.]+) \+- ", row).group(1))
         assert abs(value - (r_inf + b / 133.33)) < 5e-3            # exact data: the law's value
         assert f"| {reference.THESIS[r]} |" in row
+        measured, law = re.findall(r"\| ([0-9.]+) \+- ([0-9.e+-]+)", row)[:2]
+        assert measured == (f"{r_inf + b / 133.33:.3g}", "0.01")    # the 133 d run's own value and stderr
+        assert float(law[0]) == float(measured[0]) and float(law[1]) < 0.01   # the law, tighter
     assert "no plateau" in md and "20 d at 133 d" in md          # L_c is NaN, L_v = 20 d
     assert "8.3 times narrower" in md                            # 133.33 / 16
     assert "| 133.3 | 22.5 |" in md and "| 10 | 28 |" in md       # the measured width table
@@ -97,3 +100,4 @@ def test_section_marks_the_value_at_133_d_as_an_extrapolation_until_133_d_is_shi
     md = "\n".join(reference.section(tmp_path / "fig", tmp_path, data_dir=tmp_path))
     row = next(line for line in md.splitlines() if line.startswith("| r_U |"))
     assert "extrapolated 3.3 x beyond the widest run" in row
+    assert "| no run at 133 d |" in row
