@@ -41,6 +41,18 @@ def work(job: Path, ranks: int, analysis: dict, analysis_key: str, verdicts_done
     try:
         state = _run_and_analyse(job, ranks, analysis, verdicts_done)
     except Exception as exc:  # noqa: BLE001 -- any failure of one job is recorded, the campaign goes on
+        from dem.simulation.lammps_session import RunStopped
+
+        if isinstance(exc, RunStopped):
+            # the ranks were stopped by an operator's signal: not a failure. End this process by
+            # the same signal, writing nothing, so that its supervisor keeps the job pending and
+            # the next run resumes it
+            import signal
+
+            signal.signal(exc.signum, signal.SIG_DFL)
+            os.kill(os.getpid(), exc.signum)
+            time.sleep(5.0)
+            os._exit(128 + exc.signum)
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         state = {"status": "failed", "reason": f"{type(exc).__name__}: {message}",
                  "traceback": traceback.format_exc(limit=5)}

@@ -17,13 +17,13 @@ import sys
 import time
 from pathlib import Path
 
+from dem.simulation.lammps_session import STOP_SIGNALS
 from granflow_io import write_text
 from workflows.job_lock import HEARTBEAT, claim, heartbeat, is_stale, read_claim, release
 
 ROOT = Path(__file__).resolve().parents[1]
-# Signals with which people stop a job: it stays pending. SIGKILL (the out-of-memory killer,
-# a hung job) and crashes (SIGSEGV, ...) fail it.
-STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+# Signals with which people stop a job (STOP_SIGNALS, on the job's process or its ranks): it stays
+# pending. SIGKILL (the out-of-memory killer, a hung job) and crashes (SIGSEGV, ...) fail it.
 
 
 def analysis_key(options: dict, verdicts_done: tuple[str, ...] = ()) -> str:

@@ -10,11 +10,25 @@ from __future__ import annotations
 import ctypes
 import importlib.metadata
 import re
+import signal
 from pathlib import Path
 
 
 class LammpsError(RuntimeError):
     """LAMMPS stopped with an error; the message is LAMMPS's own, with phase and step."""
+
+
+# the signals an operator (kill, Ctrl-C, a closed terminal, a batch system's time limit) stops a
+# run with: a run they stop is not a failure, it resumes from its restart files
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+
+
+class RunStopped(LammpsError):
+    """The ranks of a multi-rank run were stopped by one of STOP_SIGNALS."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        super().__init__(f"the ranks were stopped by signal {signal.Signals(signum).name}")
 
 
 _MPI_LOADED = False

@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shlex
+import signal
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
-from dem.simulation.lammps_session import LammpsError, mpich_file
+from dem.simulation.lammps_session import STOP_SIGNALS, LammpsError, RunStopped, mpich_file
 from dem.simulation.scene import Scene
 from granflow_io import write_text
 
@@ -48,7 +50,31 @@ def relaunch(scene: Scene, out_dir: Path, np: int, progress: bool, resume: bool,
                                                       + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     proc = subprocess.run(cmd, env=env, stderr=subprocess.PIPE, text=True)
     if proc.returncode != 0:
+        stopped = stop_signal(proc.returncode, proc.stderr)
+        if stopped is not None:
+            raise RunStopped(stopped)
         lines = [ln for ln in proc.stderr.strip().splitlines() if ln.strip()]
         reason = next((ln for ln in lines if ln.startswith("granflow-worker:")), lines[-1] if lines else "")
         raise LammpsError(reason.replace("granflow-worker: ", "") or f"mpiexec exited {proc.returncode}")
     return json.loads((out_dir / "run.json").read_text())
+
+
+def stop_on_signals() -> None:
+    """In a rank: turn STOP_SIGNALS into RunStopped, so that the rank says why it ends
+    (mpich's hydra reports a rank killed by a signal only by the signal's number as its exit
+    code and a notice on stdout)."""
+    def stop(signum, frame):
+        raise RunStopped(signum)
+
+    for s in STOP_SIGNALS:
+        signal.signal(s, stop)
+
+
+def stop_signal(returncode: int, stderr: str) -> int | None:
+    """The stop signal (STOP_SIGNALS) that ended a launcher's ranks, or None for a failure: the
+    ranks said so (stop_on_signals), or the launcher itself was killed by one (-N)."""
+    stops = {int(s) for s in STOP_SIGNALS}
+    said = re.search(r"stopped by signal (SIG[A-Z]+)", stderr)
+    if said and hasattr(signal.Signals, said.group(1)) and int(signal.Signals[said.group(1)]) in stops:
+        return int(signal.Signals[said.group(1)])
+    return -returncode if -returncode in stops else None

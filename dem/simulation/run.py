@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from dem.simulation import contact, contact_stress, force_balance, inputs, preflight
-from dem.simulation.launch import launcher_command, relaunch
+from dem.simulation.launch import launcher_command, relaunch, stop_on_signals
 from dem.simulation.lammps_session import LammpsError, clean_message, lammps_version, open_lammps
 from dem.simulation.overlaps import max_overlap
 from dem.simulation.scene import GRAVITY, Scene
@@ -484,6 +484,7 @@ def _worker_main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     text = Path(args.scene).read_text()
     scene = Scene.from_json(text) if args.scene.endswith(".json") else Scene.from_toml(args.scene)
+    stop_on_signals()    # kill -TERM of a rank: it says so, and the job resumes (not a failure)
     try:
         preflight.check(scene)
         Path(args.out).mkdir(parents=True, exist_ok=True)

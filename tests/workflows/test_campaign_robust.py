@@ -168,6 +168,39 @@ def test_a_job_stopped_with_sigterm_stays_pending_and_resumes(campaign_file, tmp
     assert run.done == [job.name] and job_state(job)["status"] == "done"
 
 
+def test_a_two_rank_job_whose_ranks_get_sigterm_stays_pending_and_resumes(tmp_path):
+    # kill -TERM on the MPI ranks themselves (pkill, a batch system's limit) reaches the job only
+    # as mpiexec's exit: it is an operator's stop all the same (it used to fail the job with
+    # "LammpsError: mpiexec exited 15")
+    from tests.workflows.conftest import TINY
+
+    path = tmp_path / "c.toml"
+    path.write_text(f'[campaign]\nname = "t"\nbase = "{TINY}"\nmode = "grid"\nranks = 2\n\n[base]\n'
+                    "run = { settle_time = 0.1, tilt_time = 0.01, flow_time = 0.2, sample_time = 0.02, "
+                    "check_interval = 0.005, steady_window = 0.025, sample_unsteady = true, restart_interval = 0.01 }\n"
+                    '\n[sweep]\n"channel.slope" = [28.0]\n\n[analysis]\nblocks = 2\n')
+    out = tmp_path / "out"
+    job = out / "jobs" / Campaign.from_toml(path).scenes()[0].id
+    box = {}
+    thread = threading.Thread(target=lambda: box.update(run=run_campaign(Campaign.from_toml(path), out, workers=1,
+                                                                         log=lambda m: None)))
+    thread.start()
+    try:
+        _wait(lambda: (job / "run" / "restart" / "state.json").exists(), what="the job's first restart")
+        ranks = subprocess.run(["pgrep", "-f", f"^[^ ]*python[^ ]* -m dem.simulation.run {job}"], capture_output=True,
+                               text=True).stdout.split()
+        assert len(ranks) == 2, ranks
+        for pid in ranks:
+            os.kill(int(pid), signal.SIGTERM)
+    finally:
+        thread.join(timeout=300)
+    assert box["run"].failed == {} and box["run"].elsewhere == [job.name]
+    assert job_state(job)["status"] == "pending" and not (job / "job.json").exists()
+    run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
+    assert run.done == [job.name] and job_state(job)["status"] == "done"
+    assert any("resumed from" in w for w in json.loads((job / "run" / "run.json").read_text())["warnings"])
+
+
 def test_a_job_given_a_longer_flow_time_continues_the_job_that_ran_out_of_it(campaign_file, tmp_path):
     """The campaign file raises a job's flow time after its run ended without a steady verdict:
     the new job (another scene id) goes on from the old job's newest restart instead of settling
