@@ -8,6 +8,8 @@ A campaign is data (TOML)::
     mode  = "grid"                          # grid: every combination; zip: the i-th values together
     ranks = 1                               # MPI ranks per job (LAMMPS domain decomposition)
     verdicts_done = ["arrested"]            # optional: run verdicts that are the job's result
+    search = "channel.slope"                # optional (grid): bisect this field for the verdict's
+                                            # threshold instead of running every value
 
     [base]                                  # optional overrides of the base scene (scene layout)
     run = { flow_time = 2.0 }
@@ -52,6 +54,7 @@ from typing import Any, Callable
 
 from dem.simulation.scene import _SECTIONS, Scene, SceneError
 from granflow_io import write_text
+from workflows import bracket_search
 from workflows.executors import EXECUTORS, is_pool_broken, make_executor
 from workflows.jobs import analysis_key, job_state, run_job
 from workflows.results import CAMPAIGNS, flatten, read_results, results_table, write_results
@@ -108,6 +111,8 @@ class Campaign:
     # run verdicts besides "steady" that finish a job as done: the verdict is the measurement (a
     # slope scan's arrested layers) and there is no flow to sample or analyse
     verdicts_done: tuple[str, ...] = ()
+    # a swept field to bisect for the verdict's threshold (workflows.bracket_search); None: run all
+    search: str | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -144,6 +149,17 @@ class Campaign:
                                                not self.max_wall_time > 0):
             raise CampaignError(f"run.max_wall_time = {self.max_wall_time!r} is not allowed: expected a positive "
                                 "number of seconds")
+        if self.search is not None:
+            if self.search not in self.sweep or self.mode != "grid":
+                raise CampaignError(f"campaign.search = {self.search!r} is not allowed: expected a field of [sweep] "
+                                    "(" + ", ".join(self.sweep) + ") in a grid campaign")
+            values = self.sweep[self.search]
+            if len(values) < 2 or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+                raise CampaignError(f"campaign.search = {self.search!r} is not allowed: its sweep needs at least two "
+                                    f"numbers, got {list(values)!r}")
+            if not set(self.verdicts_done) & {"arrested"}:
+                raise CampaignError(f"campaign.search = {self.search!r} needs 'arrested' in campaign.verdicts_done "
+                                    "(an arrested run is the search's result below the threshold)")
         Scene.from_dict(self.base)  # the base alone must be a valid scene
 
     # -- construction ------------------------------------------------------------
@@ -171,16 +187,16 @@ class Campaign:
                 raise CampaignError(f"campaign.base = {str(base_path)!r}: no such scene file")
             base = Scene.from_toml(base_path).to_dict()
         base = _merge(base, data.get("base", {}))
-        extra = set(head) - {"name", "mode", "ranks", "verdicts_done"}
+        extra = set(head) - {"name", "mode", "ranks", "verdicts_done", "search"}
         if extra:
             raise CampaignError(f"unknown key(s) {sorted(extra)} in [campaign]: expected name, base, mode, ranks, "
-                                "verdicts_done")
+                                "verdicts_done, search")
         done = head.get("verdicts_done", [])
         sweep = {k: tuple(v) if isinstance(v, list) else v for k, v in flatten(data.get("sweep", {})).items()}
         return cls(name=head.get("name", path.stem), base=base, sweep=sweep, mode=head.get("mode", "grid"),
                    ranks=head.get("ranks", 1), analysis=dict(data.get("analysis", {})),
                    verdicts_done=tuple(done) if isinstance(done, list) else done,
-                   max_wall_time=run_opts.get("max_wall_time"))
+                   max_wall_time=run_opts.get("max_wall_time"), search=head.get("search"))
 
     def points(self) -> list[dict]:
         """The sweep's state points: one {field: value} per job."""
@@ -242,6 +258,7 @@ def prepare(campaign: Campaign, out: Path) -> list[Path]:
             "sweep": {k: list(v) for k, v in campaign.sweep.items()}, "analysis": campaign.analysis,
             "analysis_key": analysis_key(campaign.analysis, campaign.verdicts_done),
             "verdicts_done": list(campaign.verdicts_done), "max_wall_time": campaign.max_wall_time,
+            "search": campaign.search,
             "jobs": [s.id for s in scenes], "points": points}
     (out / CAMPAIGNS).mkdir(exist_ok=True)
     write_text(out / CAMPAIGNS / f"{_file_name(campaign.name)}.json", json.dumps(meta, indent=1))
@@ -283,6 +300,10 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
     dirs = prepare(campaign, out)
     key = analysis_key(campaign.analysis, campaign.verdicts_done)
     todo, skipped = _select(dirs, key, retry_failed)
+    searched: set = set()
+    if campaign.search:
+        # bisection: each round runs one job per unresolved group (workflows.bracket_search)
+        todo = _next_round(campaign, dirs, searched)
     log(f"campaign {campaign.name}: {len(dirs)} jobs, {len(skipped)} already finished, {len(todo)} to run "
         f"({executor} executor, {workers} workers, {campaign.ranks} rank(s) per job"
         + (f", at most {campaign.max_wall_time:g} s each" if campaign.max_wall_time else "") + ")")
@@ -322,6 +343,11 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
         if broken:
             log(f"  executor lost a worker: rebuilt, {len(broken)} unfinished job(s) resubmitted")
         todo = broken
+        if not todo and campaign.search:
+            todo = _next_round(campaign, dirs, searched)
+    if campaign.search:
+        left = sum(1 for d in dirs if job_state(d)["status"] == "pending" and d not in searched)
+        log(f"  search on {campaign.search}: {left} job(s) left out (their verdicts follow from their neighbours')")
     results = write_results(out)
     run = CampaignRun(out=out, jobs=[d.name for d in dirs], done=done, failed=failed, skipped=skipped,
                       wall_time=time.time() - t0, results=results, elsewhere=elsewhere)
@@ -329,6 +355,16 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
         + (f", {len(elsewhere)} not finished here (another driver, or stopped)" if elsewhere else "")
         + f" in {run.wall_time:.0f} s; results in {results}")
     return run
+
+
+def _next_round(campaign: Campaign, dirs: list, searched: set) -> list:
+    """The search's next jobs, none that this driver already ran (a job stopped or claimed by
+    another driver is not chosen again here)."""
+    if len(dirs) != len(campaign.points()):
+        raise CampaignError("campaign.search needs one job per sweep point (two points give the same scene)")
+    todo = [j for j in bracket_search.search_round(campaign.points(), dirs, campaign.search) if j not in searched]
+    searched.update(todo)
+    return todo
 
 
 def _record(job, state, done, failed, elsewhere, durations, log, t0) -> None:
