@@ -101,7 +101,18 @@ def driver_alive(driver: tuple[str, int] | None) -> bool:
         return False
     except PermissionError:
         return True
-    return True
+    # a killed driver stays a zombie until its parent reaps it (a driver started with nohup from a
+    # shell that has gone is reaped by init, which may take its time): signal 0 still reaches it
+    return not _zombie(int(driver[1]))
+
+
+def _zombie(pid: int) -> bool:
+    """Linux: whether process pid has exited and waits to be reaped (state Z in /proc)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[-1].split()[:1] == ["Z"]
 
 
 def run_job(job_dir: str, ranks: int = 1, analysis: dict | None = None, max_wall_time: float | None = None,

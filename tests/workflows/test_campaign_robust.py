@@ -223,3 +223,23 @@ def test_a_job_given_a_longer_flow_time_continues_the_job_that_ran_out_of_it(cam
     assert new_run["phases"]["settle"] == old_run["phases"]["settle"]        # not settled again
     assert any(f"continues scene {old.name}'s run" in w for w in new_run["warnings"])
     assert new_run["simulated_time"] > old_run["simulated_time"]
+
+
+def test_a_driver_that_exited_and_waits_to_be_reaped_is_not_alive():
+    # a zombie still answers signal 0: a killed driver whose parent had not reaped it yet let its
+    # pool's worker start the next queued job (seen 2026-12-22 with a driver started by nohup)
+    import socket
+    import sys
+
+    from workflows.jobs import driver_alive
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    try:
+        _wait(lambda: open(f"/proc/{child.pid}/stat").read().rsplit(")", 1)[1].split()[0] == "Z",
+              timeout=30.0, what="the child to exit")
+        os.kill(child.pid, 0)                              # signal 0 reaches it ...
+        assert not driver_alive((socket.gethostname(), child.pid))   # ... but it is not running
+    finally:
+        child.wait()
+    assert driver_alive((socket.gethostname(), os.getpid()))
+    assert not driver_alive((socket.gethostname(), child.pid))       # reaped: gone
