@@ -12,7 +12,7 @@ between two neighbours of the grid (or beyond an end of it, which the stop-law f
 
 The jobs the search leaves out stay pending: under monotonicity their verdicts follow from
 their neighbours'. A grid of n values takes about log2(n + 1) runs per group instead of n
-(3 of 7), and the groups of one round run in parallel.
+(3 of 7). The groups run in parallel, each going on as soon as its own job has finished.
 """
 from __future__ import annotations
 

@@ -315,9 +315,11 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
         broken = []
         try:
             driver = (socket.gethostname(), os.getpid())   # queued jobs do not start once it is gone
-            futures = {ex.submit(run_job, str(job), campaign.ranks, campaign.analysis, campaign.max_wall_time,
-                                 driver, campaign.verdicts_done): job
-                       for job in todo}
+            def submit(job):
+                return ex.submit(run_job, str(job), campaign.ranks, campaign.analysis, campaign.max_wall_time,
+                                 driver, campaign.verdicts_done)
+
+            futures = {submit(job): job for job in todo}
             pending, last = set(futures), 0.0
             while pending:
                 finished, pending = cf.wait(pending, timeout=min(report_every, 5.0), return_when=cf.FIRST_COMPLETED)
@@ -334,6 +336,12 @@ def run_campaign(campaign: Campaign, out: Path, *, workers: int = 2, executor: s
                                  "analysis_key": key}
                         write_text(job / "job.json", json.dumps(state, indent=1))
                     _record(job, state, done, failed, elsewhere, durations, log, t0)
+                if finished and campaign.search and not broken:
+                    # a group whose job finished goes on at once (the others' jobs still run)
+                    for job in _next_round(campaign, dirs, searched):
+                        fut = submit(job)
+                        futures[fut] = job
+                        pending.add(fut)
                 if finished or time.time() - last >= report_every:
                     last = time.time()
                     log(_progress_line(len(dirs), len(skipped) + len(done), len(failed), pending, futures,
