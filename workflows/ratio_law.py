@@ -57,6 +57,11 @@ def _mode(x: np.ndarray) -> float:
     return float(vals[np.argmax(counts)])
 
 
+# how the report writes each term of the law (its coefficient, then its regressor)
+TERM_LABELS = {"b_d_over_W": "b1 d/W", "b_d_over_W_sq": "b2 (d/W)^2", "b_h_over_d": "b_h (h/d - h_t/d)",
+               "b_wall_friction": "b_mu (mu_w - mu_t)", "b_Fr": "b_Fr (Fr - Fr_t)"}
+
+
 def design(width_over_d, h_over_d=None, wall_friction=None, *, target_width_over_d: float,
            target_h_over_d: float | None = None, target_wall_friction: float | None = None,
            froude=None, target_froude: float | None = None):
@@ -119,7 +124,7 @@ def fit_ratio(ratio, ratio_stderr, width_over_d, h_over_d=None, wall_friction=No
                           target_h_over_d=target_h_over_d, target_wall_friction=target_wall_friction,
                           froude=froude, target_froude=target_froude)
     p = X.shape[1]
-    out: dict = {"law": " + ".join(["r_inf"] + [k.replace("b_", "b ") for k in names[1:]]),
+    out: dict = {"law": " + ".join(["r_inf"] + [TERM_LABELS[k] for k in names[1:]]),
                  "terms": names, "n": int(n), "level": level,
                  "extrapolation": extrapolation(w, h_over_d, target_width_over_d, target_h_over_d)}
     if p < 2:
