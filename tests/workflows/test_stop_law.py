@@ -130,6 +130,6 @@ def test_the_shipped_scan_expands_to_wall_less_layers_launched_above_every_slope
     from workflows.campaign import Campaign
 
     scenes = Campaign.from_toml(Path(__file__).resolve().parents[2] / "campaigns" / "stop-law.toml").scenes()
-    assert len(scenes) == 28
+    assert len(scenes) == 40                  # 4 depths x 10 slopes (12-21 deg)
     assert all(not s.walls.side_walls and s.run.start_slope > s.channel.slope for s in scenes)
     assert sorted({s.channel.fill_height for s in scenes}) == [3.0, 5.0, 8.0, 14.0]
