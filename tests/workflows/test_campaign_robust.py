@@ -146,26 +146,35 @@ def test_a_killed_driver_starts_no_more_jobs(campaign_file, tmp_path):
     assert all(job_state(j)["status"] == "done" for j in jobs)
 
 
-def test_a_job_stopped_with_sigterm_stays_pending_and_resumes(campaign_file, tmp_path):
-    # kill -TERM on a job's process is an operator's stop, not a failure (SIGKILL is one:
-    # test_killed_job_process_fails_alone...): the job stays pending and the next run finishes it.
-    path = campaign_file('"channel.slope" = [28.0]')
-    out = tmp_path / "out"
+def _stopped_then_resumed(path, stop):
+    """Run the one-job campaign at ``path`` in a thread, call ``stop(job)`` while its job runs:
+    the job must end pending (no job.json, not failed) and the next run must finish it."""
+    out = path.parent / "out"
     job = out / "jobs" / Campaign.from_toml(path).scenes()[0].id
     box = {}
     thread = threading.Thread(target=lambda: box.update(run=run_campaign(Campaign.from_toml(path), out, workers=1,
                                                                          log=lambda m: None)))
     thread.start()
     try:
-        _wait(lambda: (read_claim(job) or {}).get("worker_pid"), what="the job running")
-        time.sleep(1.0)
-        os.kill(read_claim(job)["worker_pid"], signal.SIGTERM)
+        stop(job)
     finally:
         thread.join(timeout=300)
     assert box["run"].failed == {} and box["run"].elsewhere == [job.name]
     assert job_state(job)["status"] == "pending" and not (job / "job.json").exists()
     run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
     assert run.done == [job.name] and job_state(job)["status"] == "done"
+    return job
+
+
+def test_a_job_stopped_with_sigterm_stays_pending_and_resumes(campaign_file):
+    # kill -TERM on a job's process is an operator's stop, not a failure (SIGKILL is one:
+    # test_killed_job_process_fails_alone...): the job stays pending and the next run finishes it.
+    def stop(job):
+        _wait(lambda: (read_claim(job) or {}).get("worker_pid"), what="the job running")
+        time.sleep(1.0)
+        os.kill(read_claim(job)["worker_pid"], signal.SIGTERM)
+
+    _stopped_then_resumed(campaign_file('"channel.slope" = [28.0]'), stop)
 
 
 def test_a_two_rank_job_whose_ranks_get_sigterm_stays_pending_and_resumes(tmp_path):
@@ -179,25 +188,16 @@ def test_a_two_rank_job_whose_ranks_get_sigterm_stays_pending_and_resumes(tmp_pa
                     "run = { settle_time = 0.1, tilt_time = 0.01, flow_time = 0.2, sample_time = 0.02, "
                     "check_interval = 0.005, steady_window = 0.025, sample_unsteady = true, restart_interval = 0.01 }\n"
                     '\n[sweep]\n"channel.slope" = [28.0]\n\n[analysis]\nblocks = 2\n')
-    out = tmp_path / "out"
-    job = out / "jobs" / Campaign.from_toml(path).scenes()[0].id
-    box = {}
-    thread = threading.Thread(target=lambda: box.update(run=run_campaign(Campaign.from_toml(path), out, workers=1,
-                                                                         log=lambda m: None)))
-    thread.start()
-    try:
+
+    def stop(job):
         _wait(lambda: (job / "run" / "restart" / "state.json").exists(), what="the job's first restart")
         ranks = subprocess.run(["pgrep", "-f", f"^[^ ]*python[^ ]* -m dem.simulation.run {job}"], capture_output=True,
                                text=True).stdout.split()
         assert len(ranks) == 2, ranks
         for pid in ranks:
             os.kill(int(pid), signal.SIGTERM)
-    finally:
-        thread.join(timeout=300)
-    assert box["run"].failed == {} and box["run"].elsewhere == [job.name]
-    assert job_state(job)["status"] == "pending" and not (job / "job.json").exists()
-    run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
-    assert run.done == [job.name] and job_state(job)["status"] == "done"
+
+    job = _stopped_then_resumed(path, stop)
     assert any("resumed from" in w for w in json.loads((job / "run" / "run.json").read_text())["warnings"])
 
 

@@ -80,8 +80,10 @@ def test_ship_refuses_a_folder_that_is_not_a_campaign(tmp_path):
         ship(tmp_path, tmp_path / "data")
 
 
-# One job per shipped campaign (its smallest fields.h5: each recompute costs seconds to minutes).
-SHIPPED_JOBS = [min(folder.glob("*/"), key=lambda job: (job / "fields.h5").stat().st_size)
+# One job per shipped campaign (its smallest fields.h5: each recompute costs seconds to minutes);
+# a job whose verdict is its result (a slope scan's arrested layer) ships no fields to recompute
+SHIPPED_JOBS = [min((job for job in folder.glob("*/") if (job / "fields.h5").exists()),
+                    key=lambda job: (job / "fields.h5").stat().st_size)
                 for folder in sorted((ROOT / "data").glob("*/jobs")) if any(folder.glob("*/fields.h5"))]
 
 
