@@ -152,7 +152,8 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
     h_near = h0 if newton else 0.0
     hl, wl, regime_l, iwl, al, ul = _face_state(ql, p, h_near)
     hr, wr, regime_r, iwr, ar, ur = _face_state(qr, p, h_near)
-    if not (face_speed_admissible(hl, ul, h0, regime0, u0, p) and face_speed_admissible(hr, ur, h0, regime0, u0, p)):
+    if not (face_speed_admissible(hl, ul, h0, regime0, u0, ql[1] - q0[1], p)
+            and face_speed_admissible(hr, ur, h0, regime0, u0, qr[1] - q0[1], p)):
         return q0, q0, r0, r0
     # Hancock predictor: both faces move by the cell's own jump over dt/2, with the friction
     # over dt/2 (scheme._faces)
@@ -170,8 +171,8 @@ def _face_rows(limiter, wm, w0, wp, q0, r0, p, half, half_dt, newton):
         return q0, q0, r0, r0
     rl = gc.cell_row(ql, p, r0[gc.ROW_LO], r0[gc.ROW_HI], hl if newton else 0.0, newton)
     rr = gc.cell_row(qr, p, r0[gc.ROW_LO], r0[gc.ROW_HI], hr if newton else 0.0, newton)
-    if not (face_speed_admissible(rl[gc.ROW_H], rl[gc.ROW_SPEED], h0, regime0, u0, p)
-            and face_speed_admissible(rr[gc.ROW_H], rr[gc.ROW_SPEED], h0, regime0, u0, p)):
+    if not (face_speed_admissible(rl[gc.ROW_H], rl[gc.ROW_SPEED], h0, regime0, u0, ql[1] - q0[1], p)
+            and face_speed_admissible(rr[gc.ROW_H], rr[gc.ROW_SPEED], h0, regime0, u0, qr[1] - q0[1], p)):
         return q0, q0, r0, r0
     return ql, qr, rl, rr
 

@@ -421,17 +421,21 @@ def face_admissible(qf, q0, p):
         return False
     hf, wf, rf = _recover(qf, p)
     uf = layer_speed(qf[2], _inv_w(wf, p[P_WEPS]), alpha_of_c(wf / hf, p))
-    return face_speed_admissible(hf, uf, h0, r0, u0, p)
+    return face_speed_admissible(hf, uf, h0, r0, u0, qf[1] - q0[1], p)
 
 
 @nb.njit(cache=True, error_model="numpy")
-def face_speed_admissible(hf, uf, h0, r0, u0, p):
+def face_speed_admissible(hf, uf, h0, r0, u0, deta, p):
     """The last part of ``face_admissible`` (past admissible(qf), Q3 != 0 and the creep test),
-    from the face's depth and speed and the cell's depth, regime and speed."""
-    if p[P_EROSION_SPEED] > 0.0 and r0 == BASE and abs(hf - h0) > 0.5 * h0:
-        # under the erosion law a layer down to its static bed takes its depth from the face's
-        # surface: a sheet a few grains thick on a slope (the face's eta moves by more than the
-        # sheet is deep) would get faces of very different depths at one momentum, and such
-        # sheets kept creeping at 0.2 m/s on slopes below the friction at second order
+    from the face's depth and speed, the cell's depth, regime and speed, and the face's surface
+    relative to the cell's (deta = eta_f - eta_0)."""
+    if p[P_EROSION_SPEED] > 0.0 and (r0 == BASE or r0 == REST) and max(abs(hf - h0), abs(deta)) > 0.5 * h0:
+        # under the erosion law a layer down to its static bed (BASE) or as thin as the resting
+        # layer (REST) sits on the bed's step of its cell: on a slope its faces' surfaces move by
+        # more than the sheet is deep, so a face either takes a very different depth at the same
+        # momentum (BASE) or, clamped at h_r, a base below the static bed (REST). Both fed the
+        # Riemann solvers forces the sheet does not feel: such sheets kept running down deposits
+        # gentler than the friction at second order (0.2 m/s in BASE; up to 1 m/s in REST with a
+        # resting layer of 0.3 grain, the kinetic energy growing for 15 s)
         return False
     return uf <= 2.0 * u0 + math.sqrt(p[P_G] * max(h0, hf))

@@ -54,14 +54,23 @@ ALPHA_VARIANTS = (
     ("constant alpha_cu = 0.663 (no law)", {"alpha_cu": 0.663}),
 )
 METRICS = ("largest_erosion_m", "largest_speed_m_s", "at_rest_from_s", "deposit_slope_deg")
+# the erosion cases' resting layer is 0.3 grain (their case files say why); these rows show where
+# the regularisation stops being one: the former 1-grain default, and a 10-grain (7.5 mm) sheet,
+# which is as deep as the collapse's front and slows it (not part of the factor-10 requirement)
+THICK_RESTING_LAYERS = (
+    ("1-grain resting layer (the former default)", {"rest_layer": 1.0}),
+    ("10-grain resting layer (7.5 mm)", {"rest_layer": 10.0}),
+)
 # the erodible dam break: the issue's requirement (< 10 % for factors of 10 in the rest parameters
 # and max_flow_depth; the rigid base matters only where the flow reaches it)
 EROSION_VARIANTS = (
-    ("baseline (erosion_speed 1 m/s, rest_dilation 1e-6, 1 grain, max_flow_depth 10 m, rigid base 0 m)", {}),
+    ("baseline (erosion_speed 1 m/s, rest_dilation 1e-6, rest_layer 0.3 grain, max_flow_depth 10 m, rigid base 0 m)",
+     {}),
     ("rest_dilation x 10 (1e-5)", {"rest_dilation": 1e-5}),
     ("rest_dilation / 10 (1e-7)", {"rest_dilation": 1e-7}),
-    ("rest_layer x 10 (10 grains)", {"rest_layer": 10.0}),
-    ("rest_layer / 10 (0.1 grain)", {"rest_layer": 0.1}),
+    ("rest_layer x 10 (3 grains)", {"rest_layer": 3.0}),
+    ("rest_layer / 10 (0.03 grain)", {"rest_layer": 0.03}),
+    *THICK_RESTING_LAYERS,
     ("max_flow_depth / 10 (1 m)", {"max_flow_depth": 1.0}),
     ("max_flow_depth x 10 (100 m)", {"max_flow_depth": 100.0}),
     ("no rigid base", {"rigid_base": -1e30}),
@@ -72,7 +81,7 @@ EROSION_VARIANTS = (
 # deposition rate (cases/granular_dam_break_hysteresis.toml): the deposit against the rate v_d and
 # the static angle, then the regularisation at the shipped v_d
 DEPOSITION_VARIANTS = (
-    ("shipped: phi_start 25 deg, deposition_speed 10 m/s, stop_depth 2 grains", {}),
+    ("shipped: phi_start 25 deg, deposition_speed 10 m/s, stop_depth 2 grains, rest_layer 0.3 grain", {}),
     ("stop_depth 0 (dynamic friction independent of the depth)", {"stop_depth": 0.0}),
     ("stop_depth 4 grains", {"stop_depth": 4.0}),
     ("deposition_speed 0 (deposition only where the closure's layer ends)", {"deposition_speed": 0.0}),
@@ -83,8 +92,9 @@ DEPOSITION_VARIANTS = (
     ("no hysteresis (phi_start = phi)", {"phi_start": 0.0}),
     ("rest_dilation x 10 (1e-5)", {"rest_dilation": 1e-5}),
     ("rest_dilation / 10 (1e-7)", {"rest_dilation": 1e-7}),
-    ("rest_layer x 10 (10 grains)", {"rest_layer": 10.0}),
-    ("rest_layer / 10 (0.1 grain)", {"rest_layer": 0.1}),
+    ("rest_layer x 10 (3 grains)", {"rest_layer": 3.0}),
+    ("rest_layer / 10 (0.03 grain)", {"rest_layer": 0.03}),
+    *THICK_RESTING_LAYERS,
     ("max_flow_depth x 10 (100 m)", {"max_flow_depth": 100.0}),
 )
 # time to rest under the law: thin surface layers keep creeping at mm/s on a deposit at its

@@ -277,8 +277,8 @@ def test_dam_break_deposit_lies_between_the_stop_and_start_angles(order):
     25 deg, deposition rate 10 m/s) at 300 cells: the friction is sin(angle), so a surface holds
     at rest up to tan(slope) = sin 25 deg (22.91 deg) and a thick layer decelerates below
     tan(slope) = sin 20 deg (18.88 deg). The collapse comes to rest (every cell, exactly), with
-    its fitted deposit slope and twice its standard error inside that band (measured: 21.16 +-
-    0.13 deg at order 1, 21.21 +- 0.04 at order 2). Without the deposition rate the layer
+    its fitted deposit slope and twice its standard error inside that band (measured: 21.41 +-
+    0.08 deg at order 1, 22.24 +- 0.04 at order 2). Without the deposition rate the layer
     overshoots the stop angle (12.7 deg): the rate, not the regularisation, decides the deposit.
     (Before the static bed failed along Rankine's plane, i.e. with the bed bounded by the
     surface's own angle at rest: 14.5 deg, below the band.)"""
@@ -312,21 +312,49 @@ def _rest_layer_sensitivity(order):
 REST_METRICS = ("largest_erosion_m", "largest_speed_m_s", "kinetic_rest_from_s", "deposit_slope_deg")
 
 
-@pytest.mark.parametrize("order, metric", [
-    pytest.param(o, k, marks=pytest.mark.xfail(
-        strict=True, reason="the requirement is exceeded here: rest_layer x 10 lowers the second-order peak "
-        "speed (the first snapshot's, at the foot of the initial face) by 11.2 %; docs/granular-model.md"))
-    if (o, k) == (2, "largest_speed_m_s") else (o, k)
-    for o in (1, 2) for k in REST_METRICS])
+@pytest.mark.parametrize("order", (1, 2))
+@pytest.mark.parametrize("metric", REST_METRICS)
 def test_erodible_dam_break_does_not_depend_on_the_resting_layer(order, metric):
     """The issue's requirement on the erodible dam break (300 cells, 2 s): the eroded depth, the
     peak speed, the time to rest (kinetic energy below 1e-4 of its peak) and the deposit slope
-    change by less than 10 % when the resting layer is 10 times thicker or thinner (before the
-    stable static bed: +166 % in the peak speed and +13 % in the slope at first order). One
-    row fails it and is marked so (strict: it reports when it passes)."""
+    change by less than 10 % when the resting layer (the case's 0.3 grain) is 10 times thicker
+    or thinner (before the stable static bed: +166 % in the peak speed and +13 % in the slope at
+    first order). With the former 1-grain layer the 10-grain row lowered the second-order peak
+    speed by 11.2 %: a sheet as deep as the front (the sensitivity's THICK_RESTING_LAYERS rows)."""
     t = _rest_layer_sensitivity(order)
+    assert len(t) == 3
     assert np.isfinite(t[metric]).all()
     assert (t[f"change_{metric}"].abs() < 0.10).all(), t[metric].tolist()
+
+
+@pytest.mark.parametrize("phi_start, band, final_speed", [(25.0, None, 1e-3), (0.0, 0.5, 0.05)])
+def test_thin_sheets_on_the_hysteresis_deposit_come_to_rest_at_second_order(phi_start, band, final_speed):
+    """A sheet as thin as the resting layer on the deposit's stepped static bed must stop where
+    the surface is gentler than its friction (it weighs tan(slope) against mu(h) >= sin(phi)).
+    At second order such sheets got faces whose surfaces moved by more than the sheet is deep,
+    clamped at the resting layer's depth on a base below the static bed, and the Riemann solvers
+    gave them forces they do not feel: with the 0.3-grain resting layer the hysteresis dam break
+    (300 cells) kept sheets running at up to 1 m/s for 15 s, its kinetic energy growing, and the
+    deposit fell below the stop angle; in this test's run (the case's 60 snapshots) 15.5 deg with
+    the fastest cell at 1.41 m/s at 15 s, and 9.8 deg, 1.67 m/s without hysteresis. Now: at rest, the deposit in the band
+    (measured 22.2 deg); without hysteresis within `band` deg of the single surface angle (18.6
+    against 18.88 deg), a sheet creeping at mm/s at 15 s (with one angle nothing holds a surface
+    layer thicker than the resting one above it: the law's own creep)."""
+    from continuum.cases.deposit import deposit_summary
+
+    d = tomllib.loads((ROOT / "cases" / "granular_dam_break_hysteresis.toml").read_text())
+    assert d["parameters"]["rest_layer"] == 0.3
+    d["numerics"]["order"] = 2
+    d["parameters"]["phi_start"] = phi_start
+    stop = math.degrees(math.atan(math.sin(math.radians(20.0))))
+    start = math.degrees(math.atan(math.sin(math.radians(max(phi_start, 20.0)))))
+    dep = deposit_summary(solve(Case.from_dict(d)), phi_deg=20.0)
+    slope, err = dep["deposit_slope_deg"], dep["deposit_slope_stderr_deg"]
+    assert dep["largest_final_speed_m_s"] < final_speed, dep["largest_final_speed_m_s"]
+    if band is None:
+        assert stop < slope - 2.0 * err and slope + 2.0 * err < start, (slope, err)
+    else:
+        assert abs(slope - stop) < band, (slope, err)
 
 
 @pytest.mark.parametrize("params, message", [
