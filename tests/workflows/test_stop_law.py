@@ -133,3 +133,22 @@ def test_the_shipped_scan_expands_to_wall_less_layers_launched_above_every_slope
     assert len(scenes) == 40                  # 4 depths x 10 slopes (12-21 deg)
     assert all(not s.walls.side_walls and s.run.start_slope > s.channel.slope for s in scenes)
     assert sorted({s.channel.fill_height for s in scenes}) == [3.0, 5.0, 8.0, 14.0]
+
+
+def test_the_thick_layer_scan_keeps_the_protocol_but_the_flow_time_and_adds_deeper_layers():
+    """campaigns/stop-law-thick.toml runs into the same folder as stop-law.toml: the same
+    wall-less chute, launch and steady test, a longer flow time, and depths beyond the first scan's."""
+    from pathlib import Path
+
+    from workflows.campaign import Campaign
+
+    folder = Path(__file__).resolve().parents[2] / "campaigns"
+    thin = Campaign.from_toml(folder / "stop-law.toml").scenes()
+    thick = Campaign.from_toml(folder / "stop-law-thick.toml").scenes()
+    assert len(thick) == 14                   # 2 depths x 7 slopes (10-16 deg)
+    assert sorted({s.channel.fill_height for s in thick}) == [20.0, 30.0]
+    assert all(not s.walls.side_walls and s.run.start_slope > s.channel.slope for s in thick)
+    assert {s.run.flow_time for s in thick} == {8.0} and {s.run.flow_time for s in thin} == {4.0}
+    same = ("start_slope", "start_time", "steady_window", "steady_windows", "steady_time_constant")
+    assert {tuple(getattr(s.run, k) for k in same) for s in thin + thick} == {(30.0, 0.5, 0.5, 3, 1.0)}
+    assert not {s.channel.fill_height for s in thin} & {s.channel.fill_height for s in thick}
