@@ -158,7 +158,7 @@ def _stopped_then_resumed(path, stop):
     try:
         stop(job)
     finally:
-        thread.join(timeout=300)
+        thread.join(timeout=900)
     assert box["run"].failed == {} and box["run"].elsewhere == [job.name]
     assert job_state(job)["status"] == "pending" and not (job / "job.json").exists()
     run = run_campaign(Campaign.from_toml(path), out, workers=1, log=lambda m: None)
@@ -190,7 +190,10 @@ def test_a_two_rank_job_whose_ranks_get_sigterm_stays_pending_and_resumes(tmp_pa
                     '\n[sweep]\n"channel.slope" = [28.0]\n\n[analysis]\nblocks = 2\n')
 
     def stop(job):
-        _wait(lambda: (job / "run" / "restart" / "state.json").exists(), what="the job's first restart")
+        # (two MPI ranks spin while they wait for each other: on a machine whose cores are taken by
+        # other LAMMPS jobs the tiny chute took over 180 s to write its first restart)
+        _wait(lambda: (job / "run" / "restart" / "state.json").exists(), timeout=600.0,
+              what="the job's first restart")
         ranks = subprocess.run(["pgrep", "-f", f"^[^ ]*python[^ ]* -m dem.simulation.run {job}"], capture_output=True,
                                text=True).stdout.split()
         assert len(ranks) == 2, ranks
