@@ -55,10 +55,10 @@ ALPHA_VARIANTS = (
 )
 METRICS = ("largest_erosion_m", "largest_speed_m_s", "at_rest_from_s", "deposit_slope_deg")
 # the erosion cases' resting layer is 0.3 grain (their case files say why); these rows show where
-# the regularisation stops being one: the former 1-grain default, and a 10-grain (7.5 mm) sheet,
+# the regularisation stops being one: the registry's 1-grain default, and a 10-grain (7.5 mm) sheet,
 # which is as deep as the collapse's front and slows it (not part of the factor-10 requirement)
 THICK_RESTING_LAYERS = (
-    ("1-grain resting layer (the former default)", {"rest_layer": 1.0}),
+    ("1-grain resting layer (the registry default, these cases' former value)", {"rest_layer": 1.0}),
     ("10-grain resting layer (7.5 mm)", {"rest_layer": 10.0}),
 )
 # the erodible dam break: the issue's requirement (< 10 % for factors of 10 in the rest parameters

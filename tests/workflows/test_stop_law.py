@@ -135,7 +135,7 @@ def test_the_shipped_scan_expands_to_wall_less_layers_launched_above_every_slope
     assert sorted({s.channel.fill_height for s in scenes}) == [3.0, 5.0, 8.0, 14.0]
 
 
-def test_the_thick_layer_scan_keeps_the_protocol_but_the_flow_time_and_adds_deeper_layers():
+def test_sanity_the_thick_layer_scan_keeps_the_protocol_but_the_flow_time_and_adds_deeper_layers():
     """campaigns/stop-law-thick.toml runs into the same folder as stop-law.toml: the same
     wall-less chute, launch and steady test, a longer flow time, and depths beyond the first scan's."""
     from pathlib import Path
