@@ -1,4 +1,4 @@
-"""``granflow campaign run | ship | checkpoint | restore | status | stop-law``, ``granflow calibrate``, ``granflow report``."""
+"""``granflow campaign run | ship | checkpoint | restore | status | stop-law | erosion-rate``, ``granflow calibrate``, ``granflow report``."""
 from __future__ import annotations
 
 import sys
@@ -69,6 +69,18 @@ def register(subparsers) -> None:
     stop.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
     stop.add_argument("-o", "--output", type=Path, help="output file (default DIR/stop_law.json)")
     stop.set_defaults(handler=_stop_law)
+
+    ero = group.add_parser(
+        "erosion-rate", help="fit the erosion law's rate to tilted deep layers (campaigns/erosion-rate.toml)",
+        description="Follow the static/flowing interface in each finished job's frames (the layer settled flat, "
+                    "then tilted above its start angle), fit its descent rate, and fit rate = v_e (sin(theta) - "
+                    "sin(theta_s)) over the slopes: prints the continuum case parameters erosion_speed and "
+                    "phi_start with intervals; writes DIR/erosion_rate.json.")
+    ero.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
+    ero.add_argument("--threshold", type=float, default=0.01, metavar="U",
+                     help="the interface's velocity in sqrt(g d) (default 0.01; 0.005 and 0.02 give the spread)")
+    ero.add_argument("-o", "--output", type=Path, help="output file (default DIR/erosion_rate.json)")
+    ero.set_defaults(handler=_erosion_rate)
 
     cal = subparsers.add_parser(
         "calibrate", help="fit the closure relations to a campaign's coefficients; writes closure.json",
@@ -174,6 +186,60 @@ def _stop_law(args) -> int:
               f"{fit['dof']} degrees of freedom)")
     print(f"{len(fit['depth_d'])} bracketed depths, {fit['undecided_runs']} undecided run(s), "
           f"reduced chi^2 {fit['reduced_chi2']:.2f}; wrote {out}")
+    return 0
+
+
+def _erosion_rate(args) -> int:
+    import json
+
+    from granflow_io import write_text
+    from workflows.erosion_rate import erosion_rate_from_campaign
+
+    if not 0.0 < args.threshold < 1.0:
+        print(f"granflow: campaign erosion-rate: --threshold = {args.threshold:g} is outside (0, 1) "
+              "(the interface's velocity in sqrt(g d))", file=sys.stderr)
+        return 2
+    out = erosion_rate_from_campaign(args.campaign_dir, args.threshold, progress=lambda m: print(m, file=sys.stderr))
+    path = args.output or args.campaign_dir / "erosion_rate.json"
+    write_text(path, json.dumps(out, indent=2))
+    for job in out["jobs"]:
+        if "rate" in job:
+            print(f"{job['slope_deg']:5.1f} deg  job {job['job']}: front descends at {job['rate']:.4g} "
+                  f"+- {job['error']:.2g} m/s (threshold spread {job['threshold_spread'] or 0:.2g} m/s)")
+    for job in out["jobs"]:
+        r = job["by_threshold"][f"{args.threshold:g}"]
+        base = job["near_base_speed_sqrt_gd"]
+        if "arrest_rate" in job:
+            print(f"{job['slope_deg']:5.1f} deg  job {job['job']}: {out['left_out'][job['job']]}; grains 1-3 d "
+                  f"above the base at {base['first']:.3g} -> {base['last']:.3g} sqrt(g d)")
+        elif "rate" not in job:
+            bound = f"; front faster than {r['lower_bound']:.3g} m/s" if "lower_bound" in r else ""
+            print(f"{job['slope_deg']:5.1f} deg  job {job['job']}: {r['reason']}{bound}; grains 1-3 d above the "
+                  f"base at {base['first']:.3g} -> {base['last']:.3g} sqrt(g d) from {base['times'][0]:.4g} to "
+                  f"{base['times'][1]:.4g} s")
+    listed = {job["job"] for job in out["jobs"]}
+    for job, reason in out["left_out"].items():
+        if job not in listed:
+            print(f"left out {job}: {reason}")
+    fit = out["fit"]
+    if fit is None:
+        bound = out["front_speed_lower_bound"]
+        print(f"erosion law not fitted: {out['reason']}"
+              + (f"; the fronts that crossed the layer before the first frame bound the front speed from "
+                 f"below at {bound:.3g} m/s" if bound else "") + f"; wrote {path}")
+        return 0
+    level = round(100 * fit["level"])
+    v = fit["erosion_speed"]
+    print(f"erosion_speed: {v['value']:.4g} m/s ({level} % interval [{v['interval'][0]:.4g}, {v['interval'][1]:.4g}], "
+          f"{fit['dof']} degrees of freedom, reduced chi^2 {fit['reduced_chi2']:.2f})")
+    for key, label in (("theta_s_deg", "theta_s (surface angle at rest)"), ("phi_start_deg", "phi_start")):
+        e = fit[key]
+        iv = e.get("interval")
+        if e["value"] is None or not iv or None in iv:
+            print(f"{label}: not determined ({e.get('reason', 'outside the physical range')})")
+        else:
+            print(f"{label}: {e['value']:.2f} deg ({level} % interval [{iv[0]:.2f}, {iv[1]:.2f}])")
+    print(f"wrote {path}")
     return 0
 
 

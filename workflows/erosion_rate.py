@@ -1,0 +1,172 @@
+"""The erosion law's rate v_e and its threshold angle from DEM runs of tilted deep layers.
+
+The continuum's erosion law (continuum/models/granular_erosion.py) moves the static bed of a
+layer on a plane at theta down at
+
+    dz_s/dt = -v_e (sin(theta) - sin(theta_s)),   sin(theta_s) = S(sin(phi_start)),
+
+S(s) = s / sqrt(1 + s^2) (gravity along a surface of slope s), so theta_s = atan(sin(phi_start)) is
+the model's surface angle at rest. A campaign of layers settled flat and tilted to several slopes
+above that angle (campaigns/erosion-rate.toml) measures the front's descent rate at each slope
+(dem/analysis/erosion_front.py), and the law is a straight line in sin(theta):
+
+    rate = a + b sin(theta),   v_e = b,   sin(theta_s) = -a / b.
+
+Fit: least squares weighted by each rate's error (its line's standard error and half its spread
+over the interface thresholds, in quadrature), the covariance scaled by the reduced chi^2, and
+intervals at the Student-t level with n - 2 degrees of freedom: for v_e the slope's; for
+sin(theta_s), the line's zero, Fieller's interval (the set of x where the line's value is within
+t standard errors of 0, exact for a straight line with normal errors; unbounded when the slope
+itself is not significant, and then reported as such). phi_start = asin(tan(theta_s)) and
+theta_s follow through the monotone maps. Coverage on synthetic scans: tests/workflows/
+test_erosion_rate.py.
+"""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import stats
+
+LEVEL = 0.95
+
+
+def _fieller(a, b, caa, cab, cbb, q):
+    """The set of x with |a + b x| <= q sqrt(caa + 2 cab x + cbb x^2) (Fieller): [lo, hi], or
+    None where it is not a bounded interval (the slope b is within q standard errors of 0)."""
+    # (b^2 - q^2 cbb) x^2 + 2 (a b - q^2 cab) x + (a^2 - q^2 caa) <= 0
+    qa = b * b - q * q * cbb
+    qb = 2.0 * (a * b - q * q * cab)
+    qc = a * a - q * q * caa
+    disc = qb * qb - 4.0 * qa * qc
+    if qa <= 0.0 or disc < 0.0:
+        return None
+    r = math.sqrt(disc)
+    return sorted(((-qb - r) / (2.0 * qa), (-qb + r) / (2.0 * qa)))
+
+
+def fit_erosion_law(slopes_deg: Sequence[float], rates: Sequence[float], errors: Sequence[float]) -> dict:
+    """v_e (m/s) and the threshold angle theta_s of rate = v_e (sin(theta) - sin(theta_s)) from the
+    front speeds (m/s) at each slope, with their errors (m/s). At least 3 slopes."""
+    theta = np.radians(np.asarray(slopes_deg, dtype=float))
+    y = np.asarray(rates, dtype=float)
+    sig = np.asarray(errors, dtype=float)
+    n = y.size
+    if n < 3:
+        raise ValueError(f"the erosion law needs front speeds at 3 or more slopes; got {n}")
+    if not np.all(sig > 0):
+        raise ValueError(f"each front speed needs an error > 0 m/s; got {sig.tolist()}")
+    x = np.sin(theta)
+    w = 1.0 / sig ** 2
+    design = np.column_stack([np.ones(n), x])
+    normal = design.T @ (w[:, None] * design)
+    cov = np.linalg.inv(normal)
+    a, b = cov @ (design.T @ (w * y))
+    resid = y - (a + b * x)
+    dof = n - 2
+    chi2 = float(np.sum(w * resid ** 2))
+    red = chi2 / dof if dof > 0 else float("nan")
+    cov = cov * red
+    q = float(stats.t.ppf(0.5 + LEVEL / 2, dof))
+    se_b = math.sqrt(cov[1, 1])
+    sin_s = -a / b if b != 0 else float("nan")
+    fieller = _fieller(a, b, cov[0, 0], cov[0, 1], cov[1, 1], q)
+
+    def angles(s):
+        """(theta_s, phi_start) in deg of sin(theta_s) = s; None outside (-1, 1) or where the
+        model's phi_start would need sin(phi_start) = tan(theta_s) > 1."""
+        if not -1.0 < s < 1.0:
+            return None, None
+        th = math.asin(s)
+        mu = math.tan(th)
+        return math.degrees(th), (math.degrees(math.asin(mu)) if -1.0 < mu < 1.0 else None)
+
+    th_s, phi_s = angles(sin_s)
+    out = {
+        "level": LEVEL, "dof": dof, "t_quantile": q, "chi2": chi2, "reduced_chi2": red,
+        "slopes_deg": [float(v) for v in slopes_deg], "rates": y.tolist(), "errors": sig.tolist(),
+        "residuals": resid.tolist(),
+        "line": {"intercept": float(a), "slope": float(b), "covariance": cov.tolist()},
+        "erosion_speed": {"value": float(b), "stderr": se_b, "interval": [float(b - q * se_b), float(b + q * se_b)],
+                          "unit": "m/s"},
+        "sin_theta_s": {"value": float(sin_s), "interval": fieller},
+        "theta_s_deg": {"value": th_s},
+        "phi_start_deg": {"value": phi_s},
+    }
+    if fieller is None:
+        reason = (f"the slope v_e = {b:.3g} m/s is within {q:.2f} standard errors ({se_b:.3g}) of 0: the "
+                  "front speeds do not determine where they vanish")
+        for key in ("sin_theta_s", "theta_s_deg", "phi_start_deg"):
+            out[key]["reason"] = reason
+            out[key].setdefault("interval", None)
+    else:
+        lo, hi = (angles(v) for v in fieller)
+        out["theta_s_deg"]["interval"] = [lo[0], hi[0]]
+        out["phi_start_deg"]["interval"] = [lo[1], hi[1]]
+    return out
+
+
+def front_speed_error(run: dict) -> float:
+    """A run's front-speed error (m/s): the line's standard error and half the spread of the rate
+    over the interface thresholds, in quadrature (dem/analysis/erosion_front.py says why both)."""
+    spread = run.get("threshold_spread") or 0.0
+    return math.hypot(run["stderr"], 0.5 * spread)
+
+
+def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) -> dict:
+    """The front speed of each finished job of a campaign folder (its particles.h5, at the
+    interface threshold ``threshold`` x sqrt(g d) and the spread over the others), and the law's
+    fit over the slopes. Jobs without frames, or whose front never crossed the layer inside the
+    frames, are listed with the reason and left out."""
+    import json
+    from pathlib import Path
+
+    from dem.analysis.erosion_front import THRESHOLDS, front_speeds, velocity_profiles
+    from dem.particles.frames import ParticleFrames
+    from workflows.results import results_table
+
+    folder = Path(folder)
+    table = results_table(folder)     # the job folders themselves: works while the campaign runs
+    thresholds = tuple(sorted(set(THRESHOLDS) | {threshold}))
+    key = f"{threshold:g}"
+    jobs, left_out = [], {}
+    done = table[table["status"] == "done"]
+    for k, row in enumerate(done.itertuples(index=False)):
+        job = getattr(row, "job")
+        path = folder / "jobs" / job / "run" / "particles.h5"
+        if not path.exists():
+            left_out[job] = "no particles.h5 (the run sampled nothing)"
+            continue
+        progress(f"[erosion-rate] {k + 1}/{len(done)} job {job}: reading {path.stat().st_size / 1e6:.0f} MB of frames")
+        run = json.loads((path.parent / "run.json").read_text()) if (path.parent / "run.json").exists() else {}
+        # the tilt starts where the settling ends (the run's phases: settle, tilt, flow, sample)
+        onset = ((run.get("phases") or {}).get("settle") or {}).get("time")
+        fronts = front_speeds(velocity_profiles(ParticleFrames.open(path)), thresholds, onset=onset)
+        r = fronts["by_threshold"][key]
+        slope = float(table.loc[table["job"] == job, "scene.channel.slope"].iloc[0])
+        entry = {"job": job, "slope_deg": slope, **fronts}
+        if not r.get("usable"):
+            left_out[job] = r["reason"]
+        elif r["rate"] <= 0.0:
+            # the layer comes to rest from the base up (below its start angle): an arrest front
+            entry["arrest_rate"] = -r["rate"]
+            left_out[job] = (f"the interface rises at {-r['rate']:.3g} m/s: the layer comes to rest from the "
+                             "base up (an arrest, not erosion)")
+        else:
+            entry["rate"] = r["rate"]
+            entry["error"] = front_speed_error({"stderr": r["stderr"], "threshold_spread": fronts["threshold_spread"]})
+        jobs.append(entry)
+    usable = [j for j in jobs if "rate" in j]
+    bounds = [j["by_threshold"][key]["lower_bound"] for j in jobs if "lower_bound" in j["by_threshold"][key]]
+    out = {"threshold_sqrt_gd": threshold, "jobs": jobs, "left_out": left_out,
+           # fronts that crossed the whole layer before the first frame: only "faster than" is measured
+           "front_speed_lower_bound": max(bounds) if bounds else None}
+    if len({j["slope_deg"] for j in usable}) < 3:
+        out["fit"] = None
+        out["reason"] = (f"{len(usable)} usable front speed(s) at {len({j['slope_deg'] for j in usable})} "
+                         "slope(s); the law needs 3 or more slopes")
+        return out
+    out["fit"] = fit_erosion_law([j["slope_deg"] for j in usable], [j["rate"] for j in usable],
+                                 [j["error"] for j in usable])
+    return out
