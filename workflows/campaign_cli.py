@@ -79,6 +79,9 @@ def register(subparsers) -> None:
     ero.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
     ero.add_argument("--threshold", type=float, default=0.01, metavar="U",
                      help="the interface's velocity in sqrt(g d) (default 0.01; 0.005 and 0.02 give the spread)")
+    ero.add_argument("--phi-start", type=float, default=25.0, metavar="DEG",
+                     help="the continuum's static angle for the erosion_speed bound where no front is resolved "
+                          "(default 25, the shipped cases')")
     ero.add_argument("-o", "--output", type=Path, help="output file (default DIR/erosion_rate.json)")
     ero.set_defaults(handler=_erosion_rate)
 
@@ -206,26 +209,40 @@ def _erosion_rate(args) -> int:
         if "rate" in job:
             print(f"{job['slope_deg']:5.1f} deg  job {job['job']}: front descends at {job['rate']:.4g} "
                   f"+- {job['error']:.2g} m/s (threshold spread {job['threshold_spread'] or 0:.2g} m/s)")
-    for job in out["jobs"]:
+    from workflows.erosion_rate import erosion_speed_bound
+
+    for job in sorted(out["jobs"], key=lambda j: j["slope_deg"]):
         r = job["by_threshold"][f"{args.threshold:g}"]
         base = job["near_base_speed_sqrt_gd"]
+        head = (f"{job['slope_deg']:5.1f} deg  job {job['job']}: grains 1-3 d above the base at {base['first']:.3g} "
+                f"-> {base['last']:.3g} sqrt(g d) from {base['times'][0]:.4g} to {base['times'][1]:.4g} s")
         if "arrest_rate" in job:
-            print(f"{job['slope_deg']:5.1f} deg  job {job['job']}: {out['left_out'][job['job']]}; grains 1-3 d "
-                  f"above the base at {base['first']:.3g} -> {base['last']:.3g} sqrt(g d)")
+            print(f"{head}; {out['left_out'][job['job']]}")
+        elif "base_failed" in job:
+            f = job["base_failed"]
+            v_e = erosion_speed_bound(f["front_speed_lower_bound"], job["slope_deg"], args.phi_start)
+            print(f"{head}; failed down to its base {1e3 * f['after_tilt_start']:.3g} ms after the tilt began "
+                  f"(parting from the {f['control_slope_deg']:g} deg control): a front faster than "
+                  f"{f['front_speed_lower_bound']:.3g} m/s"
+                  + (f", i.e. erosion_speed > {v_e:.3g} m/s with phi_start = {args.phi_start:g} deg" if v_e else ""))
         elif "rate" not in job:
-            bound = f"; front faster than {r['lower_bound']:.3g} m/s" if "lower_bound" in r else ""
-            print(f"{job['slope_deg']:5.1f} deg  job {job['job']}: {r['reason']}{bound}; grains 1-3 d above the "
-                  f"base at {base['first']:.3g} -> {base['last']:.3g} sqrt(g d) from {base['times'][0]:.4g} to "
-                  f"{base['times'][1]:.4g} s")
+            print(f"{head}; {r['reason']}")
     listed = {job["job"] for job in out["jobs"]}
     for job, reason in out["left_out"].items():
         if job not in listed:
             print(f"left out {job}: {reason}")
+    ve = [erosion_speed_bound(j["base_failed"]["front_speed_lower_bound"], j["slope_deg"], args.phi_start)
+          for j in out["jobs"] if "base_failed" in j]
+    ve = [v for v in ve if v]
+    if ve:
+        # each slope's bound holds for the one v_e of the law: the largest of them binds
+        print(f"erosion_speed > {max(ve):.3g} m/s with phi_start = {args.phi_start:g} deg (the largest of the "
+              f"{len(ve)} slopes' bounds; the protocol's tilt and frames set them, not the grains)")
     fit = out["fit"]
     if fit is None:
         bound = out["front_speed_lower_bound"]
         print(f"erosion law not fitted: {out['reason']}"
-              + (f"; the fronts that crossed the layer before the first frame bound the front speed from "
+              + (f"; the layers that failed down to their base bound the front speed from "
                  f"below at {bound:.3g} m/s" if bound else "") + f"; wrote {path}")
         return 0
     level = round(100 * fit["level"])

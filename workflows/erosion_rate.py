@@ -130,7 +130,7 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
     table = results_table(folder)     # the job folders themselves: works while the campaign runs
     thresholds = tuple(sorted(set(THRESHOLDS) | {threshold}))
     key = f"{threshold:g}"
-    jobs, left_out = [], {}
+    jobs, left_out, onset_of = [], {}, {}
     done = table[table["status"] == "done"]
     for k, row in enumerate(done.itertuples(index=False)):
         job = getattr(row, "job")
@@ -142,10 +142,13 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
         run = json.loads((path.parent / "run.json").read_text()) if (path.parent / "run.json").exists() else {}
         # the tilt starts where the settling ends (the run's phases: settle, tilt, flow, sample)
         onset = ((run.get("phases") or {}).get("settle") or {}).get("time")
+        onset_of[job] = onset
         fronts = front_speeds(velocity_profiles(ParticleFrames.open(path)), thresholds, onset=onset)
         r = fronts["by_threshold"][key]
         slope = float(table.loc[table["job"] == job, "scene.channel.slope"].iloc[0])
-        entry = {"job": job, "slope_deg": slope, **fronts}
+        row_d = table.loc[table["job"] == job, "scene.particles.diameter"].iloc[0]
+        first = next(iter(fronts["by_threshold"].values()))
+        entry = {"job": job, "slope_deg": slope, "diameter": float(row_d), "depth_d": first["depth_d"], **fronts}
         if not r.get("usable"):
             left_out[job] = r["reason"]
         elif r["rate"] <= 0.0:
@@ -157,11 +160,13 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
             entry["rate"] = r["rate"]
             entry["error"] = front_speed_error({"stderr": r["stderr"], "threshold_spread": fronts["threshold_spread"]})
         jobs.append(entry)
+    _failure_against_controls(jobs, onset_of)
     usable = [j for j in jobs if "rate" in j]
-    bounds = [j["by_threshold"][key]["lower_bound"] for j in jobs if "lower_bound" in j["by_threshold"][key]]
+    bounds = [j["base_failed"]["front_speed_lower_bound"] for j in jobs if "base_failed" in j]
     out = {"threshold_sqrt_gd": threshold, "jobs": jobs, "left_out": left_out,
-           # fronts that crossed the whole layer before the first frame: only "faster than" is measured
-           "front_speed_lower_bound": max(bounds) if bounds else None}
+           # layers that failed down to their base before a front could be seen: only "faster than"
+           # is measured (the least of them: a bound that holds for every slope)
+           "front_speed_lower_bound": min(bounds) if bounds else None}
     if len({j["slope_deg"] for j in usable}) < 3:
         out["fit"] = None
         out["reason"] = (f"{len(usable)} usable front speed(s) at {len({j['slope_deg'] for j in usable})} "
@@ -170,3 +175,56 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
     out["fit"] = fit_erosion_law([j["slope_deg"] for j in usable], [j["rate"] for j in usable],
                                  [j["error"] for j in usable])
     return out
+
+
+# the grains near the base of a control layer (below its start angle) are back at rest when their
+# velocity falls below this share of its largest value; a failing layer's base keeps accelerating
+AT_REST = 0.1
+BAND_TOP_D = 3.0   # the near-base band's top, diameters above the base (erosion_front.near_base_speed)
+# a layer's base band has failed once it moves this many times faster than the control's at the
+# same moment (and faster than at the first frame): the tilt's elastic transient moves both alike
+FAILED = 1.5
+
+
+def _failure_against_controls(jobs: list, onset_of: dict) -> None:
+    """Add to each job whose near-base grains keep accelerating the moment they part from a
+    control's (a job of the campaign whose near-base grains come back to rest: below the start
+    angle, the tilt's elastic transient only), and the lower bound on the failure front's speed
+    that gives: the depth above the band over the time since the tilt began. A top-down front at a
+    finite rate would leave the base band at rest, like the control's, until it arrived."""
+    def band(job):
+        b = job["near_base_speed_sqrt_gd"]
+        return np.asarray(b["frame_times"]), np.asarray(b["series"])
+
+    controls = []
+    for job in jobs:
+        t, u = band(job)
+        if u.size and np.max(u) > 0 and u[-1] < AT_REST * np.max(u):
+            job["base_comes_to_rest"] = True
+            controls.append(job)
+    if not controls:
+        return
+    ref = max(controls, key=lambda c: c["slope_deg"])     # the steepest layer that came to rest
+    tc, uc = band(ref)
+    for job in jobs:
+        t, u = band(job)
+        onset = onset_of.get(job["job"])
+        if job.get("base_comes_to_rest") or not u.size or not u[-1] > u[0] or onset is None:
+            continue
+        parted = np.flatnonzero((u > FAILED * np.interp(t, tc, uc)) & (u > u[0]) & (t > onset))
+        if not parted.size:
+            continue
+        t_fail = float(t[parted[0]])
+        above = job["depth_d"] - BAND_TOP_D
+        job["base_failed"] = {"control": ref["job"], "control_slope_deg": ref["slope_deg"], "time": t_fail,
+                              "after_tilt_start": t_fail - onset, "depth_above_band_d": above,
+                              "front_speed_lower_bound": above * job["diameter"] / (t_fail - onset)}
+
+
+def erosion_speed_bound(front_speed: float, slope_deg: float, phi_start_deg: float) -> float | None:
+    """The erosion_speed v_e the law needs for a front at least ``front_speed`` fast on a slope,
+    with the case's phi_start: front_speed / (sin(theta) - S(sin(phi_start))); None where the
+    slope is not above the law's threshold (the law would not erode there at all)."""
+    mu = math.sin(math.radians(phi_start_deg))
+    excess = math.sin(math.radians(slope_deg)) - mu / math.sqrt(1.0 + mu * mu)
+    return front_speed / excess if excess > 0 else None

@@ -175,4 +175,5 @@ def front_speeds(p: Profiles, thresholds=THRESHOLDS, margin: float = 2.0, onset:
     base = near_base_speed(p)
     return {"thresholds_sqrt_gd": list(thresholds), "by_threshold": runs, "threshold_spread": spread,
             "near_base_speed_sqrt_gd": {"first": base[0], "last": base[-1], "times": [float(p.times[0]),
-                                                                                     float(p.times[-1])]}}
+                                                                                     float(p.times[-1])],
+                                        "series": base, "frame_times": p.times.tolist()}}

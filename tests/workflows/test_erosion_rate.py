@@ -93,3 +93,52 @@ def test_a_campaign_folder_of_known_fronts_gives_back_the_law(tmp_path):
     assert fit["phi_start_deg"]["value"] == pytest.approx(PHI_START, abs=0.5)
     lo, hi = fit["erosion_speed"]["interval"]
     assert lo <= V_E <= hi
+
+
+def test_a_layer_whose_base_parts_from_a_resting_control_bounds_the_front_from_below(tmp_path):
+    # the tilt starts at 0.18 s; frames from 0.1824 s every 0.5 ms. Both layers shear alike at
+    # first (the tilt's elastic transient, 0.02 sqrt(g d) near the base); the control (20 deg) then
+    # decays to rest in a few ms, the failing layer (30 deg) accelerates from 0.1849 s on: its base
+    # band parts from the control's (1.5 times) at the first frame after 0.1849 s where the ratio
+    # holds, so the front reached the base within 5 ms of the tilt's start
+    import json
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "dem" / "analysis"))
+    from test_erosion_front import D, G, _layer
+
+    from dem.simulation.scene import Scene
+    from workflows.erosion_rate import erosion_rate_from_campaign, erosion_speed_bound
+
+    scale = 0.02 * math.sqrt(G * D) / (2.0 * D)       # 0.02 sqrt(g d) at 2 d above the base
+
+    def control(h, t):
+        return scale * h * math.exp(-max(t - 0.1824, 0.0) / 0.003)
+
+    def failing(h, t):
+        return scale * h * (1.0 + 300.0 * max(t - 0.1849, 0.0))
+
+    for name, slope, profile in (("control", 20.0, control), ("failing", 30.0, failing)):
+        job = tmp_path / "jobs" / name
+        (job / "run").mkdir(parents=True)
+        scene = Scene.from_dict({"name": "synthetic", "channel": {"slope": slope, "fill_height": 20, "base": "rough"},
+                                 "walls": {"side_walls": False}})
+        (job / "scene.toml").write_text(scene.to_toml())
+        (job / "job.json").write_text(json.dumps({"status": "done"}))
+        (job / "run" / "run.json").write_text(json.dumps({"phases": {"settle": {"time": 0.18}}}))
+        _layer(job / "run" / "particles.h5", 0.0, frames=40, dt=0.0005, t0=0.1824, profile=profile)
+    out = erosion_rate_from_campaign(tmp_path, progress=lambda m: None)
+    by = {j["job"]: j for j in out["jobs"]}
+    assert by["control"].get("base_comes_to_rest") and "base_failed" not in by["control"]
+    failed = by["failing"]["base_failed"]
+    assert failed["control"] == "control"
+    # the base band (1-3 d, mean 2 d: u = scale 2 d (1 + 300 (t - 0.1849))) against the control's
+    # (scale 2 d exp(-(t - 0.1824)/0.003)): 1.5 times it from t = 0.1854 s on (the first frame there)
+    assert 0.1849 < failed["time"] <= 0.1859
+    depth_above = (20.0 - 3.0) * D
+    assert failed["front_speed_lower_bound"] == pytest.approx(depth_above / (failed["time"] - 0.18), rel=0.05)
+    assert out["front_speed_lower_bound"] == failed["front_speed_lower_bound"]
+    # the law's rate at 30 deg with phi_start = 25 deg: (sin 30 - 0.3893) = 0.1107 of v_e
+    assert erosion_speed_bound(1.0, 30.0, 25.0) == pytest.approx(1.0 / (0.5 - SIN_S), rel=1e-9)
+    assert erosion_speed_bound(1.0, 20.0, 25.0) is None

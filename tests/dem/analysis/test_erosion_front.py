@@ -15,10 +15,10 @@ D = 0.75e-3
 G = 9.81
 
 
-def _layer(path, rate, depth_d=20.0, shear=None, noise=0.0, seed=0, frames=60, dt=0.01, t0=0.0, start=None):
+def _layer(path, rate, depth_d=20.0, shear=None, noise=0.0, seed=0, frames=60, dt=0.01, t0=0.0, start=None, profile=None):
     """A particles.h5 of a 10 x 10 d layer on a one-grain frozen base (type 2): grains on a jittered
     lattice, at rest below the front z_f(t) = (depth - 1 d) - rate (t - start) (height above the base
-    top; the front starts at the first frame, t0, unless ``start`` is given) and
+    top; the front starts at the first frame, t0, unless ``start`` is given; or u = profile(h, t)) and
     moving downslope (along y) at shear (z - z_f) above it, plus Gaussian velocity noise of ``noise`` m/s."""
     rng = np.random.default_rng(seed)
     shear = shear if shear is not None else 0.01 * math.sqrt(G * D) / (2 * D)   # 1 % of sqrt(gd) 2 d above z_f
@@ -42,7 +42,7 @@ def _layer(path, rate, depth_d=20.0, shear=None, noise=0.0, seed=0, frames=60, d
             t = t0 + i * dt
             z_f = (depth_d - 1.0) * D - rate * (t - (t0 if start is None else start))
             h = pos[:, 2] - D          # height above the base top
-            u = np.where(h > z_f, shear * (h - z_f), 0.0)
+            u = np.where(h > z_f, shear * (h - z_f), 0.0) if profile is None else profile(h, t)
             u[types == 2] = 0.0
             vel = np.zeros_like(pos)
             vel[:, 1] = u + noise * rng.standard_normal(len(pos)) * (types == 1)
