@@ -20,6 +20,15 @@ t standard errors of 0, exact for a straight line with normal errors; unbounded 
 itself is not significant, and then reported as such). phi_start = asin(tan(theta_s)) and
 theta_s follow through the monotone maps. Coverage on synthetic scans: tests/workflows/
 test_erosion_rate.py.
+
+Where no front can be followed. A sudden tilt moves every layer over its whole depth for a few
+milliseconds (an elastic transient), so a velocity threshold alone cannot tell a failing bed from a
+stable one. A job whose near-base grains come back to rest is the campaign's control (below the
+start angle); a job whose near-base grains part from the control's and keep accelerating has
+failed down to its base, and the time from the start of the tilt to that parting bounds the
+failure front's speed from below (``_failure_against_controls``); ``erosion_speed_bound`` turns that
+into the bound on v_e for a given phi_start. (The DEM's answer on uniform slopes: such bounds only,
+docs/granular-model.md "What the DEM says about v_e".)
 """
 from __future__ import annotations
 
