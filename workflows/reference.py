@@ -133,6 +133,7 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
     md += _width_table(ws)
     md += _slope_note(ws)
     md += _sensitivity(df)
+    md += _length_check(df)
     md += softness_section(softness_dir)
     if campaign_widths is not None and len(campaign_widths):
         widest = float(np.max(campaign_widths))
@@ -217,6 +218,41 @@ def _sensitivity(df) -> list[str]:
                   f"{row['h_mean'] / d:.3g} | {row['Fr']:.3g} | " + " | ".join(
                       f"{row[r]:.3g} +- {row[f'{r}_stderr']:.2g}" for r in ("r_h", "r_U", "r_C")) + " |")
     return md + [""]
+
+
+def _length_check(df) -> list[str]:
+    """The periodic length: each run longer than 10 d against the 10 d run of the same width,
+    fill and wall friction, ratio by ratio, with the difference in units of the combined block
+    standard errors (the flow is uniform along the channel, so the length should not matter)."""
+    base = df[np.isclose(df["scene.channel.length"], 10.0)]
+    longer = df[df["scene.channel.length"] > 10.0 + 1e-9]
+    md = []
+    for _, row in longer.iterrows():
+        same = base[np.isclose(base["scene.channel.width"], row["scene.channel.width"])
+                    & np.isclose(base["scene.channel.fill_height"], row["scene.channel.fill_height"])
+                    & np.isclose(base["scene.walls.friction"], row["scene.walls.friction"])]
+        if same.empty:
+            continue
+        ref = same.iloc[0]
+        if not md:
+            md = ["The periodic length (the flow is uniform along it, so the ratios should not move):", "",
+                  "| W (d) | length (d) | slope (deg) | Fr | r_h | r_U | r_C |", "|---|---|---|---|---|---|---|"]
+        for r_ in (ref, row):
+            md.append(f"| {r_['scene.channel.width']:.0f} | {r_['scene.channel.length']:.0f} | "
+                      f"{r_['scene.channel.slope']:.3g} | {r_['Fr']:.3g} | " + " | ".join(
+                          f"{r_[r]:.3g} +- {r_[f'{r}_stderr']:.2g}" for r in ("r_h", "r_U", "r_C")) + " |")
+        change = []
+        for r in ("r_h", "r_U", "r_C"):
+            delta = row[r] - ref[r]
+            se = float(np.hypot(row[f"{r}_stderr"], ref[f"{r}_stderr"]))
+            change.append(f"{r} {delta:+.3f} +- {se:.3f} ({abs(delta) / se:.1f} standard errors)"
+                          if se > 0 else f"{r} {delta:+.3f}")
+        md.append("")
+        md.append(f"{row['scene.channel.length']:.0f} d against 10 d at {row['scene.channel.width']:.0f} d: "
+                  + ", ".join(change) + " (block standard errors, which understate the slow oscillations of "
+                  "these flows).")
+        md.append("")
+    return md
 
 
 def softness_section(data_dir: Path) -> list[str]:

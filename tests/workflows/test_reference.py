@@ -101,3 +101,24 @@ def test_section_marks_the_value_at_133_d_as_an_extrapolation_until_133_d_is_shi
     row = next(line for line in md.splitlines() if line.startswith("| r_U |"))
     assert "extrapolated 3.3 x beyond the widest run" in row
     assert "| no run at 133 d |" in row
+
+
+def test_length_check_compares_the_longer_run_with_its_10_d_twin(tmp_path):
+    # a 20 d long run beside the 10 d one at 40 d, 11 d fill, wall friction 0.3: r_U higher by 0.03
+    # with standard errors 0.01 each (2.1 combined errors), r_h and r_C equal
+    law = {"r_h": (1.3, 1.0), "r_U": (1.5, 2.0), "r_C": (1.1, 0.5)}
+    data = _shipped(tmp_path, law)
+    df = pd.read_csv(data / "results.csv")
+    twin = df[(df["scene.channel.width"] == 40.0) & (df["scene.channel.fill_height"] == 11.0)
+              & (df["scene.walls.friction"] == 0.3)].iloc[0].copy()
+    twin["job"], twin["scene.channel.length"] = "long", 20.0
+    twin["r_U"] += 0.03
+    df = pd.concat([df, twin.to_frame().T], ignore_index=True)
+    for col in df.columns:
+        if col != "job" and col != "status":
+            df[col] = pd.to_numeric(df[col])
+    md = "\n".join(reference._length_check(df))
+    assert "| 40 | 20 |" in md and "| 40 | 10 |" in md
+    assert "r_U +0.030 +- 0.014 (2.1 standard errors)" in md
+    assert "r_h +0.000 +- 0.014 (0.0 standard errors)" in md
+    assert reference._length_check(df[df["job"] != "long"]) == []      # no longer run: no section
