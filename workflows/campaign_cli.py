@@ -196,7 +196,7 @@ def _erosion_rate(args) -> int:
     import json
 
     from granflow_io import write_text
-    from workflows.erosion_rate import erosion_rate_from_campaign
+    from workflows.erosion_rate import erosion_rate_from_campaign, erosion_speed_bound
 
     if not 0.0 < args.threshold < 1.0:
         print(f"granflow: campaign erosion-rate: --threshold = {args.threshold:g} is outside (0, 1) "
@@ -209,8 +209,6 @@ def _erosion_rate(args) -> int:
         if "rate" in job:
             print(f"{job['slope_deg']:5.1f} deg  job {job['job']}: front descends at {job['rate']:.4g} "
                   f"+- {job['error']:.2g} m/s (threshold spread {job['threshold_spread'] or 0:.2g} m/s)")
-    from workflows.erosion_rate import erosion_speed_bound
-
     for job in sorted(out["jobs"], key=lambda j: j["slope_deg"]):
         r = job["by_threshold"][f"{args.threshold:g}"]
         base = job["near_base_speed_sqrt_gd"]

@@ -116,11 +116,10 @@ def fit_erosion_law(slopes_deg: Sequence[float], rates: Sequence[float], errors:
     return out
 
 
-def front_speed_error(run: dict) -> float:
+def front_speed_error(stderr: float, threshold_spread: float | None) -> float:
     """A run's front-speed error (m/s): the line's standard error and half the spread of the rate
     over the interface thresholds, in quadrature (dem/analysis/erosion_front.py says why both)."""
-    spread = run.get("threshold_spread") or 0.0
-    return math.hypot(run["stderr"], 0.5 * spread)
+    return math.hypot(stderr, 0.5 * (threshold_spread or 0.0))
 
 
 def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) -> dict:
@@ -139,10 +138,10 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
     table = results_table(folder)     # the job folders themselves: works while the campaign runs
     thresholds = tuple(sorted(set(THRESHOLDS) | {threshold}))
     key = f"{threshold:g}"
-    jobs, left_out, onset_of = [], {}, {}
+    jobs, left_out = [], {}
     done = table[table["status"] == "done"]
-    for k, row in enumerate(done.itertuples(index=False)):
-        job = getattr(row, "job")
+    for k, (_, row) in enumerate(done.iterrows()):
+        job = row["job"]
         path = folder / "jobs" / job / "run" / "particles.h5"
         if not path.exists():
             left_out[job] = "no particles.h5 (the run sampled nothing)"
@@ -151,13 +150,11 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
         run = json.loads((path.parent / "run.json").read_text()) if (path.parent / "run.json").exists() else {}
         # the tilt starts where the settling ends (the run's phases: settle, tilt, flow, sample)
         onset = ((run.get("phases") or {}).get("settle") or {}).get("time")
-        onset_of[job] = onset
         fronts = front_speeds(velocity_profiles(ParticleFrames.open(path)), thresholds, onset=onset)
         r = fronts["by_threshold"][key]
-        slope = float(table.loc[table["job"] == job, "scene.channel.slope"].iloc[0])
-        row_d = table.loc[table["job"] == job, "scene.particles.diameter"].iloc[0]
-        first = next(iter(fronts["by_threshold"].values()))
-        entry = {"job": job, "slope_deg": slope, "diameter": float(row_d), "depth_d": first["depth_d"], **fronts}
+        entry = {"job": job, "slope_deg": float(row["scene.channel.slope"]),
+                 "diameter": float(row["scene.particles.diameter"]), "tilt_start": onset,
+                 "depth_d": r["depth_d"], **fronts}
         if not r.get("usable"):
             left_out[job] = r["reason"]
         elif r["rate"] <= 0.0:
@@ -167,9 +164,9 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
                              "base up (an arrest, not erosion)")
         else:
             entry["rate"] = r["rate"]
-            entry["error"] = front_speed_error({"stderr": r["stderr"], "threshold_spread": fronts["threshold_spread"]})
+            entry["error"] = front_speed_error(r["stderr"], fronts["threshold_spread"])
         jobs.append(entry)
-    _failure_against_controls(jobs, onset_of)
+    _failure_against_controls(jobs)
     usable = [j for j in jobs if "rate" in j]
     bounds = [j["base_failed"]["front_speed_lower_bound"] for j in jobs if "base_failed" in j]
     out = {"threshold_sqrt_gd": threshold, "jobs": jobs, "left_out": left_out,
@@ -195,7 +192,7 @@ BAND_TOP_D = 3.0   # the near-base band's top, diameters above the base (erosion
 FAILED = 1.5
 
 
-def _failure_against_controls(jobs: list, onset_of: dict) -> None:
+def _failure_against_controls(jobs: list) -> None:
     """Add to each job whose near-base grains keep accelerating the moment they part from a
     control's (a job of the campaign whose near-base grains come back to rest: below the start
     angle, the tilt's elastic transient only), and the lower bound on the failure front's speed
@@ -207,7 +204,7 @@ def _failure_against_controls(jobs: list, onset_of: dict) -> None:
 
     controls = []
     for job in jobs:
-        t, u = band(job)
+        _, u = band(job)
         if u.size and np.max(u) > 0 and u[-1] < AT_REST * np.max(u):
             job["base_comes_to_rest"] = True
             controls.append(job)
@@ -217,7 +214,7 @@ def _failure_against_controls(jobs: list, onset_of: dict) -> None:
     tc, uc = band(ref)
     for job in jobs:
         t, u = band(job)
-        onset = onset_of.get(job["job"])
+        onset = job["tilt_start"]
         if job.get("base_comes_to_rest") or not u.size or not u[-1] > u[0] or onset is None:
             continue
         parted = np.flatnonzero((u > FAILED * np.interp(t, tc, uc)) & (u > u[0]) & (t > onset))

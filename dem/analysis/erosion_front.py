@@ -121,7 +121,9 @@ def front_speed(times: np.ndarray, z_s: np.ndarray, surface: np.ndarray, d: floa
     the base; a Student-t interval on the slope (n - 2 dof). ``usable`` False with a reason where
     fewer than 4 frames qualify. A front that has crossed the layer by the first frame (the
     whole depth already moving) gives only a lower bound: the depth over the time since
-    ``onset`` (the start of the tilt, s), where that is known."""
+    ``onset`` (the start of the tilt, s), where that is known. (A sudden tilt's elastic transient
+    moves a stable layer's whole depth too: workflows.erosion_rate tells failure from it against
+    a control layer.)"""
     inside = (z_s > margin * d) & (z_s < surface - margin * d)
     n = int(inside.sum())
     out = {"frames": n, "margin_d": margin}
