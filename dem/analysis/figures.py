@@ -117,7 +117,9 @@ def write_figures(fm: FieldMap, co: Coefficients, out_dir) -> list[Path]:
         ax.set_title(f"f_o with stresses from the {'DEM stress tensor' if rh.get('stress_source') == 'dem' else 'weight'}")
         ax.set_xlabel("c")
         ax.set_ylabel("f_o")
-        top = float(np.nanmax(np.append(np.asarray(p["fo_tau"], float), np.asarray(p["fo_p"], float))))
+        values = np.append(np.asarray(p["fo_tau"], float), np.asarray(p["fo_p"], float))
+        values = values[np.isfinite(values)]       # a layer at rest has no f_o (no shear rate)
+        top = float(values.max()) if values.size else 0.0
         ax.set_ylim(-0.1, max(1.3, 1.1 * top))   # every point visible, also those the model cannot reach
         ax.legend(fontsize=8)
         written.append(_save(fig, out / "f0.png"))

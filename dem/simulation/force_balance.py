@@ -14,7 +14,8 @@ grains from each boundary:
 Newton's second law for the free grains, along the slope y, is
 M dV/dt = W sin(theta) + F_base,y + F_wall,y + F_weir,y; the residual
 (W sin(theta) + sum F_y) / (W sin(theta)) is therefore the mean acceleration
-over g sin(theta): zero within its error in a steady flow. Means and their
+over g sin(theta): zero within its error in a steady flow (on a level channel,
+theta = 0, it is a share of the normal weight: ``residual_of``). Means and their
 standard errors come from consecutive blocks of frames (Student t would widen
 nothing here: the errors are reported, the 3-sigma verdict uses them as they
 are). Effective friction coefficients: wall shear over wall normal force
@@ -90,9 +91,11 @@ def balance(times, weight, base, walls, weir, wall_normal, momentum, n_blocks: i
     wy = float(weight[1])
     b, w, r = _blocks(base, nb), _blocks(walls, nb), _blocks(weir, nb)
     wn = _blocks(wall_normal, nb)
-    resid = (wy + b[:, 1] + w[:, 1] + r[:, 1]) / wy
+    # the residual is a share of the downslope weight; on a level channel (none) of the normal one
+    scale, scale_name = (wy, "weight_downslope") if wy != 0.0 else (float(-weight[2]), "weight_normal")
+    resid = (wy + b[:, 1] + w[:, 1] + r[:, 1]) / scale
     out = {"frames": n, "blocks": nb, "units": "N; residual, frictions dimensionless",
-           "weight_downslope": wy, "weight_normal": float(-weight[2])}
+           "weight_downslope": wy, "weight_normal": float(-weight[2]), "residual_of": scale_name}
     for name, vals in (("base_shear", -b[:, 1]), ("base_normal", b[:, 2]), ("wall_shear", -w[:, 1]),
                        ("wall_normal", wn), ("weir_shear", -r[:, 1]), ("residual", resid)):
         m, e = _mean_err(vals)
@@ -108,7 +111,7 @@ def balance(times, weight, base, walls, weir, wall_normal, momentum, n_blocks: i
     t = np.asarray(times, dtype=float)
     if t[-1] > t[0]:
         slope = np.polyfit(t - t.mean(), np.asarray(momentum, dtype=float), 1)[0]
-        out["residual_from_momentum"] = float(slope / wy)
+        out["residual_from_momentum"] = float(slope / scale)
     res = out["residual"]
     out["balanced"] = bool(abs(res["value"]) <= RESIDUAL_SIGMAS * res["stderr"])
     return out
