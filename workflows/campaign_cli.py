@@ -1,4 +1,4 @@
-"""``granflow campaign run | ship | checkpoint | restore | status | stop-law | erosion-rate``, ``granflow calibrate``, ``granflow report``."""
+"""``granflow campaign run | ship | checkpoint | restore | status | stop-law | erosion-rate | deposition-rate``, ``granflow calibrate``, ``granflow report``."""
 from __future__ import annotations
 
 import sys
@@ -84,6 +84,22 @@ def register(subparsers) -> None:
                           "(default 25, the shipped cases')")
     ero.add_argument("-o", "--output", type=Path, help="output file (default DIR/erosion_rate.json)")
     ero.set_defaults(handler=_erosion_rate)
+
+    dep = group.add_parser(
+        "deposition-rate", help="fit the deposition law's rate to decelerating layers "
+                                "(campaigns/deposition-rate.toml)",
+        description="Follow each finished job's arrest in its frames (a layer launched on a steep slope, then "
+                    "dropped below its stop angle): the rise of the interface between moving and resting "
+                    "grains (where they move at a share of the surface velocity), and the layer's "
+                    "deceleration and friction; fit rise = v_d (sin(theta_d) - sin(theta)) over the slopes where "
+                    "the rise is resolved: prints deposition_speed and phi with intervals; writes "
+                    "DIR/deposition_rate.json.")
+    dep.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
+    dep.add_argument("--fraction", type=float, default=0.1, metavar="F",
+                     help="the interface where the grains move at this share of the surface velocity (default "
+                          "0.1; 0.05 and 0.2 give the spread)")
+    dep.add_argument("-o", "--output", type=Path, help="output file (default DIR/deposition_rate.json)")
+    dep.set_defaults(handler=_deposition_rate)
 
     cal = subparsers.add_parser(
         "calibrate", help="fit the closure relations to a campaign's coefficients; writes closure.json",
@@ -189,6 +205,69 @@ def _stop_law(args) -> int:
               f"{fit['dof']} degrees of freedom)")
     print(f"{len(fit['depth_d'])} bracketed depths, {fit['undecided_runs']} undecided run(s), "
           f"reduced chi^2 {fit['reduced_chi2']:.2f}; wrote {out}")
+    return 0
+
+
+def _deposition_rate(args) -> int:
+    import json
+
+    from granflow_io import write_text
+    from workflows.deposition_rate import deposition_rate_from_campaign
+
+    if not 0.0 < args.fraction < 1.0:
+        print(f"granflow: campaign deposition-rate: --fraction = {args.fraction:g} is outside (0, 1) "
+              "(a share of the surface velocity)", file=sys.stderr)
+        return 2
+    out = deposition_rate_from_campaign(args.campaign_dir, args.fraction,
+                                        progress=lambda m: print(m, file=sys.stderr))
+    path = args.output or args.campaign_dir / "deposition_rate.json"
+    write_text(path, json.dumps(out, indent=2))
+    for job in sorted(out["jobs"], key=lambda j: j["slope_deg"]):
+        dec = job["deceleration"]
+        parts = [f"{job['slope_deg']:5.1f} deg  job {job['job']}: U {dec['u_first']:.3g} m/s at the drop"]
+        if "friction" in job:
+            mu = job["friction"]
+            parts.append(f"decelerates at {dec['value']:.3g} +- {dec['stderr']:.2g} m/s^2 (mu_eff {mu['value']:.4f} "
+                         f"+- {mu['stderr']:.2g}; a Coulomb layer stops {dec.get('coulomb_arrest_after', float('nan')):.3g} s "
+                         "after the drop)")
+        rel = job["relative_interface"]
+        if "rise" in job:
+            parts.append(f"u = {rel['fraction']:g} u_surface rises at {job['rise']:.3g} +- {job['error']:.2g} m/s "
+                         f"({rel['from_height_d']:.1f} -> {rel['to_height_d']:.1f} d above the base)")
+        else:
+            parts.append(f"u = {rel['fraction']:g} u_surface: {rel['reason']}")
+        rest = [job[f"{key}_at_rest_after"] for key in ("layer", "base_band", "surface")]
+        parts.append("at rest (below 1 % of sqrt(g d)): layer " + ", base band ".join(
+            f"{v:.3g} s" if v is not None else "not" for v in rest[:2]) + ", surface "
+            + (f"{rest[2]:.3g} s after the drop" if rest[2] is not None else "not in the frames"))
+        print("; ".join(parts))
+    listed = {job["job"] for job in out["jobs"]}
+    for job, reason in out["left_out"].items():
+        if job not in listed:
+            print(f"left out {job}: {reason}")
+    mu = out["friction"]
+    if mu:
+        iv, phi = mu["interval"], mu["phi_deg"]
+        print(f"friction of the decelerating layers: mu_eff {mu['value']:.4f} (95 % interval [{iv[0]:.4f}, "
+              f"{iv[1]:.4f}], {mu['dof']} dof, reduced chi^2 {mu['reduced_chi2']:.2f}), i.e. the model's phi "
+              f"{phi['value']:.2f} deg (surface angle at rest {mu['surface_angle_deg']:.2f} deg)")
+    fit = out["fit"]
+    if fit is None:
+        print(f"deposition law not fitted: {out['reason']}; wrote {path}")
+        return 0
+    level = round(100 * fit["level"])
+    v = fit["deposition_speed"]
+    print(f"deposition_speed: {v['value']:.4g} m/s ({level} % interval [{v['interval'][0]:.4g}, "
+          f"{v['interval'][1]:.4g}], {fit['dof']} degrees of freedom, reduced chi^2 {fit['reduced_chi2']:.2f})")
+    for key, label in (("theta_d_deg", "theta_d (where deposition stops)"), ("phi_deg", "phi")):
+        e = fit[key]
+        iv = e.get("interval")
+        if e["value"] is None or not iv:
+            print(f"{label}: not determined ({e.get('reason', 'outside the physical range')})")
+        else:
+            ends = [f"{x:.2f}" if x is not None else "beyond the model's range" for x in iv]
+            print(f"{label}: {e['value']:.2f} deg ({level} % interval [{ends[0]}, {ends[1]}])")
+    print(f"wrote {path}")
     return 0
 
 

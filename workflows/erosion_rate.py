@@ -58,14 +58,25 @@ def _fieller(a, b, caa, cab, cbb, q):
 def fit_erosion_law(slopes_deg: Sequence[float], rates: Sequence[float], errors: Sequence[float]) -> dict:
     """v_e (m/s) and the threshold angle theta_s of rate = v_e (sin(theta) - sin(theta_s)) from the
     front speeds (m/s) at each slope, with their errors (m/s). At least 3 slopes."""
+    return fit_threshold_law(slopes_deg, rates, errors, sign=1.0,
+                             names=("erosion_speed", "sin_theta_s", "theta_s_deg", "phi_start_deg"),
+                             what="the erosion law needs front speeds")
+
+
+def fit_threshold_law(slopes_deg: Sequence[float], rates: Sequence[float], errors: Sequence[float], *,
+                      sign: float, names: tuple[str, str, str, str], what: str) -> dict:
+    """The law rate = v sign (sin(theta) - sin(theta_c)) fitted to rates (m/s) at slopes: the
+    erosion law with sign +1 (faster on steeper slopes), the deposition law with sign -1. ``names``
+    label v, sin(theta_c), theta_c and the model's friction angle phi with S(sin(phi)) =
+    sin(theta_c); ``what`` opens the error for fewer than 3 slopes."""
     theta = np.radians(np.asarray(slopes_deg, dtype=float))
-    y = np.asarray(rates, dtype=float)
+    y = sign * np.asarray(rates, dtype=float)
     sig = np.asarray(errors, dtype=float)
     n = y.size
     if n < 3:
-        raise ValueError(f"the erosion law needs front speeds at 3 or more slopes; got {n}")
+        raise ValueError(f"{what} at 3 or more slopes; got {n}")
     if not np.all(sig > 0):
-        raise ValueError(f"each front speed needs an error > 0 m/s; got {sig.tolist()}")
+        raise ValueError(f"each rate needs an error > 0 m/s; got {sig.tolist()}")
     x = np.sin(theta)
     w = 1.0 / sig ** 2
     design = np.column_stack([np.ones(n), x])
@@ -83,36 +94,37 @@ def fit_erosion_law(slopes_deg: Sequence[float], rates: Sequence[float], errors:
     fieller = _fieller(a, b, cov[0, 0], cov[0, 1], cov[1, 1], q)
 
     def angles(s):
-        """(theta_s, phi_start) in deg of sin(theta_s) = s; None outside (-1, 1) or where the
-        model's phi_start would need sin(phi_start) = tan(theta_s) > 1."""
+        """(theta_c, phi) in deg of sin(theta_c) = s; None outside (-1, 1) or where the model's
+        phi would need sin(phi) = tan(theta_c) > 1."""
         if not -1.0 < s < 1.0:
             return None, None
         th = math.asin(s)
         mu = math.tan(th)
         return math.degrees(th), (math.degrees(math.asin(mu)) if -1.0 < mu < 1.0 else None)
 
+    speed, sin_c, theta_c, phi = names
     th_s, phi_s = angles(sin_s)
     out = {
         "level": LEVEL, "dof": dof, "t_quantile": q, "chi2": chi2, "reduced_chi2": red,
-        "slopes_deg": [float(v) for v in slopes_deg], "rates": y.tolist(), "errors": sig.tolist(),
-        "residuals": resid.tolist(),
-        "line": {"intercept": float(a), "slope": float(b), "covariance": cov.tolist()},
-        "erosion_speed": {"value": float(b), "stderr": se_b, "interval": [float(b - q * se_b), float(b + q * se_b)],
-                          "unit": "m/s"},
-        "sin_theta_s": {"value": float(sin_s), "interval": fieller},
-        "theta_s_deg": {"value": th_s},
-        "phi_start_deg": {"value": phi_s},
+        "slopes_deg": [float(v) for v in slopes_deg], "rates": (sign * y).tolist(), "errors": sig.tolist(),
+        "residuals": (sign * resid).tolist(),
+        "line": {"intercept": float(a), "slope": float(b), "covariance": cov.tolist(), "sign": sign},
+        speed: {"value": float(b), "stderr": se_b, "interval": [float(b - q * se_b), float(b + q * se_b)],
+                "unit": "m/s"},
+        sin_c: {"value": float(sin_s), "interval": fieller},
+        theta_c: {"value": th_s},
+        phi: {"value": phi_s},
     }
     if fieller is None:
-        reason = (f"the slope v_e = {b:.3g} m/s is within {q:.2f} standard errors ({se_b:.3g}) of 0: the "
-                  "front speeds do not determine where they vanish")
-        for key in ("sin_theta_s", "theta_s_deg", "phi_start_deg"):
+        reason = (f"the slope {speed} = {b:.3g} m/s is within {q:.2f} standard errors ({se_b:.3g}) of 0: "
+                  "the rates do not determine where they vanish")
+        for key in (sin_c, theta_c, phi):
             out[key]["reason"] = reason
             out[key].setdefault("interval", None)
     else:
         lo, hi = (angles(v) for v in fieller)
-        out["theta_s_deg"]["interval"] = [lo[0], hi[0]]
-        out["phi_start_deg"]["interval"] = [lo[1], hi[1]]
+        out[theta_c]["interval"] = [lo[0], hi[0]]
+        out[phi]["interval"] = [lo[1], hi[1]]
     return out
 
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from dem.analysis.erosion_front import front_speeds, interface_heights, velocity_profiles
+from dem.analysis.erosion_front import arrest, front_speeds, interface_heights, velocity_profiles
 from dem.particles.frames import ParticleFrames
 from dem.particles.writer import ParticleWriter
 
@@ -97,3 +97,68 @@ def test_a_layer_moving_over_its_whole_depth_at_the_first_frame_gives_a_lower_bo
     assert r["lower_bound"] == pytest.approx((20.0 - 2.0) * D / 0.01, rel=0.03)
     # the grains 1-3 d above the base move (the synthetic layer's shear) at every frame
     assert out["near_base_speed_sqrt_gd"]["first"] > 0.1
+
+
+# -- the arrest of a decelerating layer ------------------------------------------------------------
+
+def _grain_heights(depth_d):
+    """The heights above the base top of _layer's grains (one lattice layer per half diameter)."""
+    return (np.arange(int(round(depth_d / 0.5))) + 0.5) * 0.5 * D
+
+
+def test_a_layer_slowing_in_the_shape_of_its_profile_has_no_front_of_its_own(tmp_path):
+    # u = a (t_a - t) h / H: a constant deceleration of a linear profile. The interface at u_th sits
+    # at z_s = H u_th / (a (t_a - t)), the same curve in time rescaled by u_th, so its rise scales
+    # as 1 / u_th (exponent -1), while the height where u is 10 % of the surface's stays at 0.1 H.
+    depth_d, a, t_a = 12.0, 0.2, 0.45
+    h_grains = _grain_heights(depth_d)
+    top = h_grains.max()
+
+    def profile(h, t):
+        return a * max(t_a - t, 0.0) * np.clip(h, 0.0, None) / top
+
+    p = velocity_profiles(_layer(tmp_path / "particles.h5", 0.0, depth_d=depth_d, frames=200, dt=0.0025,
+                                 profile=profile))
+    # (thresholds whose crossings lie where the layer still flows: its mean above 1 % of sqrt(g d))
+    out = arrest(p, thresholds=(0.02, 0.04, 0.08))
+    k = out["threshold_exponent"]
+    assert k is not None and k["value"] == pytest.approx(-1.0, abs=0.1), k
+    rel = out["relative_interface"]
+    assert rel["usable"]
+    assert abs(rel["rise"]) < 0.02 * out["by_threshold"]["0.04"]["rise"]
+    assert out["relative_interface"]["spread"] < 0.02 * out["by_threshold"]["0.04"]["rise"]
+    assert rel["from_height_d"] == pytest.approx(0.1 * top / D, abs=0.3)
+    # the layer's deceleration is a times the mean of h / H over the grains (computed here from the lattice)
+    dec = out["deceleration"]
+    assert dec["value"] == pytest.approx(a * np.mean(h_grains / top), rel=1e-6)
+    # each band is at rest once a (t_a - t) times its mean h / H is below 1 % of sqrt(g d): the
+    # surface's top two slices 20 ms before t_a, the base band (1-3 d) 0.2 s before (next frame)
+    still = 0.01 * math.sqrt(G * D)
+    f_surface = np.mean(h_grains[-2:]) / top
+    band = h_grains[(h_grains >= 1 * D) & (h_grains <= 3 * D)]
+    f_band = np.mean(band) / top
+    for key, f in (("surface_at_rest_after", f_surface), ("base_band_at_rest_after", f_band)):
+        assert t_a - still / (a * f) <= out[key] < t_a - still / (a * f) + 0.005, key
+
+
+def test_a_layer_stopping_from_the_base_up_at_a_rate_has_that_rate_at_every_threshold(tmp_path):
+    # a bed rising at w under a plug at U above a shear band of 2 d: the rise is w at every
+    # threshold (exponent 0), and the relative interface rises with it
+    depth_d, w, speed, band = 12.0, 0.015, 0.05, 2 * D
+
+    def profile(h, t):
+        z_f = w * t
+        return speed * np.clip((h - z_f) / band, 0.0, 1.0)
+
+    p = velocity_profiles(_layer(tmp_path / "particles.h5", 0.0, depth_d=depth_d, frames=100, dt=0.005,
+                                 profile=profile))
+    out = arrest(p)
+    for th, r in out["by_threshold"].items():
+        assert r["usable"], (th, r)
+        assert r["rise"] == pytest.approx(w, rel=0.03), th
+    k = out["threshold_exponent"]
+    assert abs(k["value"]) < 0.03, k
+    rel = out["relative_interface"]
+    assert rel["usable"] and rel["rise"] == pytest.approx(w, rel=0.03)
+    # the plug keeps its speed: the surface moves at U until the bed reaches it
+    assert out["series"]["surface_velocity"][10] == pytest.approx(speed, rel=1e-9)
