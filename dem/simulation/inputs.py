@@ -232,8 +232,11 @@ def build_deck(scene: Scene, *, tilt: float = 0.0, include_geometry: bool = True
     slope = math.radians(ch.slope)
     ke_limit = rc.settle_energy * p.mass * GRAVITY * d
     settle_halt = _split(fragment("settle_halt", check_every=check_every, ke_limit=ke_limit))
-    phases = [Phase("settle", steps_for(rc.settle_time, dt), fragment("settle"),
-                    fragment("bed_freeze", z_bed=ch.bed_thickness * d) if ch.base == "bed" else "",
+    settle_after = fragment("bed_freeze", z_bed=ch.bed_thickness * d) if ch.base == "bed" else ""
+    if scene.column_span is not None:
+        y0, y1, z_cut = scene.column_span
+        settle_after += fragment("column_cut", y0=y0, y1=y1, z_cut=z_cut)
+    phases = [Phase("settle", steps_for(rc.settle_time, dt), fragment("settle"), settle_after,
                     stock_before=settle_halt[0],
                     stock_after=settle_halt[1] + _split(fragment("restart", restart_file="settle.restart"))[1])]
     # Tilt to the slope, or first to the start slope, from which the launch phase lowers it.

@@ -117,6 +117,12 @@ class Channel:
     weir_thickness: float = 2.0        # d, along the flow
     bed_thickness: float = 3.0         # d, frozen layer for base = "bed"
     box_height: float = 0.0            # d, insertion box top; 0 = from the insertion density
+    # A granular collapse (a dam break over an erodible bed): after settling, the layer is cut at
+    # once to column_bed outside a column column_length long centred along the channel (the
+    # gate's instant removal); the periodic length then holds one column spreading both ways,
+    # by symmetry a column of half that length against a smooth end wall. 0 = no column.
+    column_length: float = 0.0         # d along the flow
+    column_bed: float = 0.0            # d, the settled depth left outside the column (the erodible bed)
 
     def __post_init__(self) -> None:
         _check(self.width >= 3.0, "channel.width", self.width, ">= 3 diameters")
@@ -131,6 +137,15 @@ class Channel:
         _check(1.0 <= self.bed_thickness <= 20.0, "channel.bed_thickness", self.bed_thickness,
                "1 to 20 diameters")
         _check(self.box_height >= 0.0, "channel.box_height", self.box_height, ">= 0 (0 = automatic)")
+        _check(self.column_length == 0.0 or 2.0 <= self.column_length <= self.length / 2,
+               "channel.column_length", self.column_length,
+               f"0 (no column) or 2 to length/2 ({self.length / 2:g}) diameters, leaving room to spread")
+        _check(0.0 <= self.column_bed <= self.fill_height - 2.0, "channel.column_bed", self.column_bed,
+               f"0 to fill_height - 2 ({self.fill_height - 2.0:g}) diameters, below the column's top")
+        _check(self.column_bed == 0.0 or self.column_length > 0.0, "channel.column_bed", self.column_bed,
+               "0 without a column (channel.column_length = 0)")
+        _check(self.column_length == 0.0 or self.weir_height == 0.0, "channel.column_length",
+               self.column_length, "0 with a weir (a collapse and a weir in one channel are not supported)")
 
 
 @dataclass(frozen=True)
@@ -205,7 +220,8 @@ class Sampling:
         _check(isinstance(self.stress, bool), "sampling.stress", self.stress, "true or false")
 
 
-_OFF_BY_DEFAULT = {"run": ("start_slope", "start_time")}   # see Scene.to_dict
+_OFF_BY_DEFAULT = {"run": ("start_slope", "start_time"),
+                   "channel": ("column_length", "column_bed")}   # see Scene.to_dict
 _SECTIONS = {"particles": Particles, "walls": Walls, "channel": Channel,
              "run": RunControl, "sampling": Sampling}
 _DEFAULTS = {key: dataclasses.asdict(klass()) for key, klass in _SECTIONS.items()}
@@ -313,6 +329,17 @@ class Scene:
             return None
         y1 = self.length_m - self.d
         return (y1 - self.channel.weir_thickness * self.d, y1)
+
+    @property
+    def column_span(self) -> tuple[float, float, float] | None:
+        """(y0, y1, z_cut) in m of a collapse's column: the grains above z_cut outside [y0, y1]
+        are removed after settling (centres; z_cut = the base top + column_bed). None without one."""
+        ch = self.channel
+        if ch.column_length <= 0:
+            return None
+        mid = 0.5 * self.length_m
+        half = 0.5 * ch.column_length * self.d
+        return (mid - half, mid + half, self.base_top + ch.column_bed * self.d)
 
     # -- serialisation ----------------------------------------------------------
     def to_dict(self) -> dict:

@@ -187,3 +187,33 @@ def test_resumed_flow_keeps_its_steady_history_and_flow_time(tmp_path):
     assert any(f"with {checks} checks" in w for w in again.warnings)
     assert again.phases["flow"]["steps"] == first.phases["flow"]["steps"] - state["flow"]["done_steps"]
     assert again.simulated_time == pytest.approx(first.simulated_time, abs=2 * scene.run.check_interval)
+
+
+def test_a_collapse_column_stands_over_its_bed_when_the_flow_begins_and_spreads_both_ways(tmp_path):
+    # a settled 6 d layer cut to a 2 d bed outside a 4 d column: right after the cut no grain
+    # centre lies above the cut outside the column; then the column slumps onto the bed, on
+    # both sides alike (the periodic length holds one column spreading both ways)
+    scene = Scene.from_dict({
+        "particles": {"youngs_modulus": 1e6}, "walls": {"side_walls": False},
+        "channel": {"width": 3, "length": 12, "fill_height": 6, "slope": 0.0, "base": "rough",
+                    "column_length": 4, "column_bed": 2},
+        "run": {"settle_time": 0.1, "tilt_time": 0.0005, "flow_time": 0.0, "sample_time": 0.04,
+                "check_interval": 0.004, "steady_window": 0.02, "sample_unsteady": True},
+        "sampling": {"interval": 0.002}})
+    record = run_scene(scene, tmp_path, progress=False)
+    assert record.particles is not None, record.reason
+    frames = ParticleFrames.open(tmp_path / "particles.h5")
+    y0, y1, z_cut = scene.column_span
+    d = scene.d
+    free = frames.types == 1
+    frame_list = list(frames.iter_frames())
+    first, last = frame_list[0], frame_list[-1]
+    y, z = first.position[free, 1], first.position[free, 2]
+    outside = (y < y0 - 0.5 * d) | (y > y1 + 0.5 * d)
+    assert not np.any(z[outside] > z_cut + 0.5 * d), "grains above the bed outside the column after the cut"
+    assert np.any(z[~outside] > z_cut + 3 * d), "the column is not there"
+    # the column's grains above the bed end on both sides of it, about as many on each
+    tall = free & (first.position[:, 2] > z_cut + d)
+    ye = last.position[tall, 1]
+    left, right = int(np.sum(ye < y0)), int(np.sum(ye > y1))
+    assert left > 3 and right > 3 and abs(left - right) <= 0.5 * (left + right), (left, right)

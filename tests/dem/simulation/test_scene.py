@@ -103,3 +103,19 @@ def test_cli_reports_bad_scene_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["granflow: error: channel.width = 2.0 is not allowed: expected >= 3 diameters"] * 2
     assert not (tmp_path / "out").exists()
+
+
+def test_a_collapse_column_is_checked_and_kept_out_of_the_id_while_off():
+    plain = Scene.from_dict({})
+    assert "column_length" not in plain.to_dict()["channel"] and plain.column_span is None
+    col = Scene.from_dict({"channel": {"length": 40, "fill_height": 12, "column_length": 10, "column_bed": 4}})
+    y0, y1, z_cut = col.column_span
+    assert (y0 + y1) / 2 == pytest.approx(col.length_m / 2) and y1 - y0 == pytest.approx(10 * col.d)
+    assert z_cut == pytest.approx(col.base_top + 4 * col.d)
+    for change, field in (({"column_length": 30}, "channel.column_length"),
+                          ({"column_bed": 11}, "channel.column_bed"),
+                          ({"column_length": 0, "column_bed": 4}, "channel.column_bed"),
+                          ({"weir_height": 2}, "channel.column_length")):
+        with pytest.raises(SceneError, match=field.replace(".", r"\.")):
+            Scene.from_dict({"channel": {"length": 40, "fill_height": 12, "column_length": 10, "column_bed": 4,
+                                         **change}})
