@@ -1,4 +1,4 @@
-"""``granflow campaign run | ship | checkpoint | restore | status | stop-law | erosion-rate | deposition-rate``, ``granflow calibrate``, ``granflow report``."""
+"""``granflow campaign run | ship | checkpoint | restore | status | stop-law | erosion-rate | deposition-rate | collapse``, ``granflow calibrate``, ``granflow report``."""
 from __future__ import annotations
 
 import sys
@@ -84,6 +84,16 @@ def register(subparsers) -> None:
                           "(default 25, the shipped cases')")
     ero.add_argument("-o", "--output", type=Path, help="output file (default DIR/erosion_rate.json)")
     ero.set_defaults(handler=_erosion_rate)
+
+    col = group.add_parser(
+        "collapse", help="measure a granular collapse over an erodible bed (campaigns/collapse.toml)",
+        description="Per finished job of a collapse campaign (a column over an erodible bed, channel.column_length "
+                    "and column_bed): the largest erosion into the bed, the runout and front speed, the flowing "
+                    "layer's largest speed, the time to rest and the deposit's slope, as the continuum's "
+                    "erodible dam break reports them; writes DIR/collapse.json.")
+    col.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
+    col.add_argument("-o", "--output", type=Path, help="output file (default DIR/collapse.json)")
+    col.set_defaults(handler=_collapse)
 
     dep = group.add_parser(
         "deposition-rate", help="fit the deposition law's rate to decelerating layers "
@@ -205,6 +215,31 @@ def _stop_law(args) -> int:
               f"{fit['dof']} degrees of freedom)")
     print(f"{len(fit['depth_d'])} bracketed depths, {fit['undecided_runs']} undecided run(s), "
           f"reduced chi^2 {fit['reduced_chi2']:.2f}; wrote {out}")
+    return 0
+
+
+def _collapse(args) -> int:
+    import json
+
+    from granflow_io import write_text
+    from workflows.collapse import collapse_from_campaign
+
+    out = collapse_from_campaign(args.campaign_dir, progress=lambda m: print(m, file=sys.stderr))
+    path = args.output or args.campaign_dir / "collapse.json"
+    write_text(path, json.dumps(out, indent=2))
+    for job in out["jobs"]:
+        e, r, dep = job["erosion"], job["runout"], job["deposit"]
+        rest = job["kinetic_rest_after_s"]
+        print(f"job {job['job']}: column {job['column']['height_above_bed_d']:.1f} d above a {job['bed_depth_d']:.1f} d "
+              f"bed; eroded {1e3 * e['largest_m']:.3g} mm ({e['largest_d']:.2f} d) deep at most, "
+              f"{e['mobilised_bed_grains']} of {e['bed_grains']} bed grains mobilised; runout {r['final_d']:.1f} d "
+              f"(sides {r['sides_d'][0]:.1f} / {r['sides_d'][1]:.1f} d), front up to {r['largest_front_speed_m_s']:.3g} m/s; "
+              f"flowing layer up to {job['largest_body_speed_m_s']:.3g} m/s; "
+              + (f"at rest {rest:.3g} s after the cut" if rest is not None else "still moving at the last frame")
+              + (f"; deposit {dep['slope_deg']:.1f} +- {dep['stderr_deg']:.1f} deg" if dep else ""))
+    for job, reason in out["left_out"].items():
+        print(f"left out {job}: {reason}")
+    print(f"wrote {path}")
     return 0
 
 
