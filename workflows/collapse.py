@@ -28,3 +28,66 @@ def collapse_from_campaign(folder, progress=print) -> dict:
                                 if f"scene.channel.{key}" in row}}
         jobs.append({**entry, **collapse(ParticleFrames.open(path))})
     return {"jobs": jobs, "left_out": left_out}
+
+
+# -- the continuum twin: the same collapse in the depth-averaged model --------------------------
+#
+# The DEM collapse is symmetric about its column's middle, so the twin is its half: a wall at the
+# symmetry plane (x = -column_length / 2), the column up to x = 0, the bed beyond it to the end of
+# the half-length, all at rest on the rigid base (the rough base's top, z = 0). The depths are
+# the DEM's own (the slices' grain volume over the settled packing, dem.analysis.collapse) turned
+# into the model's: a depth h at the settled packing holds the solids of h * packing / C*.
+# Friction and grain size are the campaign's: mu_eff of the deposition campaign (phi = asin(mu))
+# and the start angle the case gives; the erosion and deposition rates are what the twin scans.
+
+def continuum_twin(job: dict, parameters: dict, closure: dict | None = None, cells: int = 240,
+                   t_end: float = 0.5, solver: str = "hllem", order: int = 1):
+    """The continuum Case of one collapse job's result (``collapse_from_campaign``'s entry):
+    its half-domain, column and bed, with ``parameters`` (phi_start, erosion_speed,
+    deposition_speed, rest_layer, ...) and ``closure`` (phi, c_star, ...) given by the caller."""
+    from continuum.cases.case import Case
+    from continuum.models.closures import DEFAULTS
+    from dem.simulation.scene import SETTLED_PACKING
+
+    d = job["diameter"]
+    col = job["column"]
+    half_column = 0.5 * (col["y1"] - col["y0"])
+    half_length = 0.5 * col["length"]
+    c_star = (closure or {}).get("c_star", DEFAULTS["c_star"])
+    scale = SETTLED_PACKING / c_star * d
+    bed = job["bed_depth_d"] * scale
+    top = (job["bed_depth_d"] + col["height_above_bed_d"]) * scale
+    return Case.from_dict({
+        "model": "granular", "name": f"continuum twin of the DEM collapse {job['job']}",
+        "grid": {"x_min": -half_column, "x_max": half_length - half_column, "cells": cells},
+        "initial": {"kind": "dam_break", "x0": 0.0, "eta_left": top, "eta_right": bed},
+        "numerics": {"solver": solver, "order": order, "cfl": 0.9},
+        "boundary": {"left": "wall", "right": "wall"},
+        "parameters": {"rigid_base": 0.0, **parameters},
+        "closure": {"d": d, **(closure or {})},
+        "run": {"t_end": t_end, "snapshots": max(40, round(200 * t_end))}})
+
+
+def twin_measures(solution, bed_surface: float, d: float, phi_deg: float, column_edge: float = 0.0) -> dict:
+    """The twin's numbers as the DEM collapse's: the largest erosion into the bed beyond the
+    column (the static bed's lowest level below its start, x > column_edge), the runout (the
+    furthest cell beyond the edge whose surface rose a grain, ``d``, above the bed), the largest speed,
+    the time the kinetic energy falls below 1e-4 of its peak, and the deposit's slope
+    (continuum.cases.deposit)."""
+    import numpy as np
+
+    from continuum.cases.deposit import deposit_summary
+
+    f, x, t = solution.fields, solution.x, solution.t
+    beyond = x > column_edge
+    z_b = f["z_b"][:, beyond]
+    eroded = float(np.max(z_b[0] - z_b.min(axis=0)))
+    ke = (f["C"] * f["h"] * f["U"] ** 2).sum(axis=1)
+    moving = np.flatnonzero(ke >= 1e-4 * ke.max())
+    last = int(moving.max()) + 1 if moving.size else 0
+    raised = beyond & (f["eta"][-1] > bed_surface + d)
+    dep = deposit_summary(solution, phi_deg=phi_deg)
+    return {"largest_erosion_m": eroded, "runout_m": float(x[raised].max() - column_edge) if raised.any() else 0.0,
+            "largest_speed_m_s": float(np.abs(f["U"]).max()),
+            "kinetic_rest_after_s": float(t[last]) if last < t.size else None,
+            "deposit_slope_deg": dep.get("deposit_slope_deg")}

@@ -85,3 +85,26 @@ def test_a_collapse_of_known_erosion_runout_and_arrest_is_measured_as_built(tmp_
     saved = json.loads((tmp_path / "campaign" / "collapse.json").read_text())
     assert saved["jobs"][0]["erosion"]["largest_d"] == pytest.approx(2.0)
     assert saved["jobs"][0]["column_length"] == 8.0
+
+
+def test_sanity_the_continuum_twin_is_the_half_collapse_at_the_model_s_packing():
+    # a sanity check of the twin's arithmetic (the DEM depths at the settled packing turned into
+    # the model's C*), and that the model runs it to rest without losing solids
+    from continuum.core.solver import solve
+    from continuum.models.closures import DEFAULTS
+    from workflows.collapse import continuum_twin, twin_measures
+
+    job = {"job": "j", "diameter": D, "bed_depth_d": 10.0,
+           "column": {"y0": 30 * D, "y1": 50 * D, "length": 80 * D, "height_above_bed_d": 14.0}}
+    case = continuum_twin(job, {"phi_start": 25.0, "erosion_speed": 0.1, "rest_layer": 0.3}, {"phi": 16.7},
+                          cells=80, t_end=0.3)
+    scale = SETTLED_PACKING / DEFAULTS["c_star"] * D
+    src = case.source
+    assert (src["grid"]["x_min"], src["grid"]["x_max"]) == pytest.approx((-10 * D, 30 * D))
+    assert src["initial"]["eta_left"] == pytest.approx(24 * scale)
+    assert src["initial"]["eta_right"] == pytest.approx(10 * scale)
+    sol = solve(case)
+    out = twin_measures(sol, 10 * scale, D, 16.7)
+    assert abs(sol.conservation_error["Q1"]) < 1e-12
+    assert 0.0 <= out["largest_erosion_m"] <= 10 * scale + 1e-12
+    assert out["runout_m"] > 0.0 and out["largest_speed_m_s"] > 0.0
