@@ -93,6 +93,16 @@ def register(subparsers) -> None:
                     "erodible dam break reports them; writes DIR/collapse.json.")
     col.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
     col.add_argument("-o", "--output", type=Path, help="output file (default DIR/collapse.json)")
+    col.add_argument("--twin", type=str, default=None, metavar="V_E,...",
+                     help="also run each job's continuum twin (workflows.collapse.continuum_twin) at these "
+                          "erosion_speed values in m/s, e.g. 0.1,1,10, and print its measures beside the DEM's")
+    col.add_argument("--phi", type=float, default=16.7, metavar="DEG",
+                     help="the twin's dynamic friction angle (default 16.7: asin of the deposition campaign's "
+                          "mu_eff 0.288)")
+    col.add_argument("--phi-start", type=float, default=25.0, metavar="DEG", help="the twin's static angle (default 25)")
+    col.add_argument("--deposition-speed", type=float, default=0.0, metavar="V_D",
+                     help="the twin's deposition_speed in m/s (default 0)")
+    col.add_argument("--cells", type=int, default=240, help="the twin's cells (default 240)")
     col.set_defaults(handler=_collapse)
 
     dep = group.add_parser(
@@ -239,8 +249,49 @@ def _collapse(args) -> int:
               + (f"; deposit {dep['slope_deg']:.1f} +- {dep['stderr_deg']:.1f} deg" if dep else ""))
     for job, reason in out["left_out"].items():
         print(f"left out {job}: {reason}")
+    if args.twin:
+        out["twins"] = _collapse_twins(out["jobs"], args)
+        write_text(path, json.dumps(out, indent=2))
     print(f"wrote {path}")
     return 0
+
+
+def _collapse_twins(jobs, args) -> list:
+    """Each job's continuum twin at each erosion speed of --twin, printed beside the DEM's numbers."""
+    from continuum.core.solver import solve
+    from continuum.models.closures import DEFAULTS
+    from dem.simulation.scene import SETTLED_PACKING
+    from workflows.collapse import continuum_twin, twin_measures
+
+    try:
+        speeds = [float(v) for v in args.twin.split(",")]
+    except ValueError:
+        raise SystemExit(f"granflow: campaign collapse: --twin = {args.twin!r} is not a comma-separated list "
+                         "of erosion speeds in m/s") from None
+    rows = []
+    for job in jobs:
+        d = job["diameter"]
+        bed = job["bed_depth_d"] * SETTLED_PACKING / DEFAULTS["c_star"] * d
+        e, r = job["erosion"], job["runout"]
+        dep = job["deposit"]["slope_deg"] if job["deposit"] else float("nan")
+        print(f"job {job['job']} DEM: erosion {1e3 * e['largest_m']:.3g} mm, runout {1e3 * r['final_m']:.3g} mm, "
+              f"flowing layer up to {job['largest_body_speed_m_s']:.3g} m/s, at rest "
+              f"{job['kinetic_rest_after_s'] if job['kinetic_rest_after_s'] is not None else float('nan'):.3g} s, "
+              f"deposit {dep:.1f} deg")
+        for v in speeds:
+            params = {"phi_start": args.phi_start, "erosion_speed": v, "deposition_speed": args.deposition_speed,
+                      "rest_layer": 0.3}
+            case = continuum_twin(job, params, {"phi": args.phi}, cells=args.cells,
+                                  t_end=max(0.5, 2.0 * (job["kinetic_rest_after_s"] or 0.5)))
+            m = twin_measures(solve(case), bed, d, args.phi)
+            rows.append({"job": job["job"], "erosion_speed": v, "phi": args.phi, "phi_start": args.phi_start,
+                         "deposition_speed": args.deposition_speed, "cells": args.cells, **m})
+            rest = m["kinetic_rest_after_s"]
+            print(f"  twin v_e {v:g} m/s: erosion {1e3 * m['largest_erosion_m']:.3g} mm, runout "
+                  f"{1e3 * m['runout_m']:.3g} mm, largest speed {m['largest_speed_m_s']:.3g} m/s, at rest "
+                  + (f"{rest:.3g} s" if rest is not None else "not by the end")
+                  + (f", deposit {m['deposit_slope_deg']:.1f} deg" if m["deposit_slope_deg"] is not None else ""))
+    return rows
 
 
 def _deposition_rate(args) -> int:
