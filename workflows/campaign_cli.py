@@ -243,7 +243,7 @@ def _collapse(args) -> int:
         print(f"job {job['job']}: column {job['column']['height_above_bed_d']:.1f} d above a {job['bed_depth_d']:.1f} d "
               f"bed; eroded {1e3 * e['largest_m']:.3g} mm ({e['largest_d']:.2f} d) deep at most, "
               f"{e['mobilised_bed_grains']} of {e['bed_grains']} bed grains mobilised; runout {r['final_d']:.1f} d "
-              f"(sides {r['sides_d'][0]:.1f} / {r['sides_d'][1]:.1f} d), front up to {r['largest_front_speed_m_s']:.3g} m/s; "
+              f"(sides {r['sides_d'][0]:.1f} / {r['sides_d'][1]:.1f} d), front at {r['front_speed_m_s'] or float('nan'):.3g} m/s; "
               f"flowing layer up to {job['largest_body_speed_m_s']:.3g} m/s; "
               + (f"at rest {rest:.3g} s after the cut" if rest is not None else "still moving at the last frame")
               + (f"; deposit {dep['slope_deg']:.1f} +- {dep['stderr_deg']:.1f} deg" if dep else ""))
@@ -259,8 +259,6 @@ def _collapse(args) -> int:
 def _collapse_twins(jobs, args) -> list:
     """Each job's continuum twin at each erosion speed of --twin, printed beside the DEM's numbers."""
     from continuum.core.solver import solve
-    from continuum.models.closures import DEFAULTS
-    from dem.simulation.scene import SETTLED_PACKING
     from workflows.collapse import continuum_twin, twin_measures
 
     try:
@@ -271,11 +269,11 @@ def _collapse_twins(jobs, args) -> list:
     rows = []
     for job in jobs:
         d = job["diameter"]
-        bed = job["bed_depth_d"] * SETTLED_PACKING / DEFAULTS["c_star"] * d
         e, r = job["erosion"], job["runout"]
         dep = job["deposit"]["slope_deg"] if job["deposit"] else float("nan")
         print(f"job {job['job']} DEM: erosion {1e3 * e['largest_m']:.3g} mm, runout {1e3 * r['final_m']:.3g} mm, "
-              f"flowing layer up to {job['largest_body_speed_m_s']:.3g} m/s, at rest "
+              f"flowing layer up to {job['largest_body_speed_m_s']:.3g} m/s, peak kinetic energy along the flow "
+              f"{1e6 * job['peak_kinetic_energy_along_J_per_m']:.3g} uJ/m per side, at rest "
               f"{job['kinetic_rest_after_s'] if job['kinetic_rest_after_s'] is not None else float('nan'):.3g} s, "
               f"deposit {dep:.1f} deg")
         for v in speeds:
@@ -283,12 +281,14 @@ def _collapse_twins(jobs, args) -> list:
                       "rest_layer": 0.3}
             case = continuum_twin(job, params, {"phi": args.phi}, cells=args.cells,
                                   t_end=max(0.5, 2.0 * (job["kinetic_rest_after_s"] or 0.5)))
-            m = twin_measures(solve(case), bed, d, args.phi)
+            m = twin_measures(solve(case), d, args.phi, case.closure.rho_s)
             rows.append({"job": job["job"], "erosion_speed": v, "phi": args.phi, "phi_start": args.phi_start,
                          "deposition_speed": args.deposition_speed, "cells": args.cells, **m})
             rest = m["kinetic_rest_after_s"]
             print(f"  twin v_e {v:g} m/s: erosion {1e3 * m['largest_erosion_m']:.3g} mm, runout "
-                  f"{1e3 * m['runout_m']:.3g} mm, largest speed {m['largest_speed_m_s']:.3g} m/s, at rest "
+                  f"{1e3 * m['runout_m']:.3g} mm, flowing layer up to {m['largest_body_speed_m_s']:.3g} m/s "
+                  f"(anywhere {m['largest_speed_m_s']:.3g}), peak kinetic energy {1e6 * m['peak_kinetic_energy_J_per_m']:.3g} "
+                  "uJ/m, at rest "
                   + (f"{rest:.3g} s" if rest is not None else "not by the end")
                   + (f", deposit {m['deposit_slope_deg']:.1f} deg" if m["deposit_slope_deg"] is not None else ""))
     return rows

@@ -68,15 +68,18 @@ def continuum_twin(job: dict, parameters: dict, closure: dict | None = None, cel
         "run": {"t_end": t_end, "snapshots": max(40, round(200 * t_end))}})
 
 
-def twin_measures(solution, bed_surface: float, d: float, phi_deg: float, column_edge: float = 0.0) -> dict:
+def twin_measures(solution, d: float, phi_deg: float, rho_s: float, column_edge: float = 0.0) -> dict:
     """The twin's numbers as the DEM collapse's: the largest erosion into the bed beyond the
     column (the static bed's lowest level below its start, x > column_edge), the runout (the
-    furthest cell beyond the edge whose surface rose a grain, ``d``, above the bed), the largest speed,
+    furthest cell beyond the edge whose surface rose a grain, ``d``), the largest speed, and
+    that of the flowing layer where it is at least dem.analysis.collapse.BODY grains deep, the
+    peak kinetic energy per unit width (``rho_s``: the grains' density),
     the time the kinetic energy falls below 1e-4 of its peak, and the deposit's slope
     (continuum.cases.deposit)."""
     import numpy as np
 
     from continuum.cases.deposit import deposit_summary
+    from dem.analysis.collapse import BODY
 
     f, x, t = solution.fields, solution.x, solution.t
     beyond = x > column_edge
@@ -85,9 +88,16 @@ def twin_measures(solution, bed_surface: float, d: float, phi_deg: float, column
     ke = (f["C"] * f["h"] * f["U"] ** 2).sum(axis=1)
     moving = np.flatnonzero(ke >= 1e-4 * ke.max())
     last = int(moving.max()) + 1 if moving.size else 0
-    raised = beyond & (f["eta"][-1] > bed_surface + d)
+    raised = beyond & (f["eta"][-1] - f["eta"][0] > d)
     dep = deposit_summary(solution, phi_deg=phi_deg)
+    body = f["h"] >= BODY * d
+    dx = float(x[1] - x[0])
+    # the solids' kinetic energy per unit width, 1/2 rho_s C h U^2 over the cells (the DEM's along
+    # the flow, per side)
+    energy = 0.5 * rho_s * (f["C"] * f["h"] * f["U"] ** 2).sum(axis=1) * dx
     return {"largest_erosion_m": eroded, "runout_m": float(x[raised].max() - column_edge) if raised.any() else 0.0,
             "largest_speed_m_s": float(np.abs(f["U"]).max()),
+            "largest_body_speed_m_s": float(np.abs(f["U"][body]).max()) if body.any() else 0.0,
+            "peak_kinetic_energy_J_per_m": float(energy.max()),
             "kinetic_rest_after_s": float(t[last]) if last < t.size else None,
             "deposit_slope_deg": dep.get("deposit_slope_deg")}

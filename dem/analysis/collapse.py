@@ -9,15 +9,20 @@ same numbers from the grains:
   the slice's area and the settled packing (``SETTLED_PACKING``), i.e. the depth the slice's
   grains would fill at rest: robust against the few grains that bounce off the surface;
 - the erosion: a grain of the bed (below the cut, outside the column, in the first frame) is
-  mobilised once it has moved more than ``MOBILISED`` diameters from where it started; per
-  slice the erosion depth is the cut's height minus the lowest starting centre of a mobilised
-  bed grain (plus half a diameter: the grain's own top), the depth into the bed the flow reached;
-- the front: on each side, the outermost slice whose deposit stands ``FRONT`` diameters above
-  the bed's; the runout from the column's edge, and the front speed by differences;
+  mobilised once it has moved more than ``MOBILISED`` diameters from where it started (nearest
+  periodic images along and, without side walls, across the flow); per slice the erosion depth
+  is the cut's height minus the starting bottom of the deepest mobilised grain above which at
+  least ``ERODED_SHARE`` of the slice's bed grains moved: the depth of the eroded layer, which a
+  lone grain nudged further down does not set;
+- the front: on each side, the outermost slice whose deposit has risen ``FRONT`` diameters over
+  the first frame (averaged over three slices); the runout from the column's edge, and the
+  front's mean speed while it spreads (a line through the runout until 80 % of its final value);
 - the flowing layer's speed: per slice, the mean downslope speed |v_y| of the grains moving
   faster than 1 % of sqrt(g d), where they fill at least ``BODY`` diameters of depth (the
   continuum's "body", layers thicker than 10 grains there, thinner here: the DEM's column is 14 d);
 - the time to rest: the kinetic energy below 1e-4 of its peak (the continuum's criterion);
+- the peak of the along-flow kinetic energy, per unit width and per side (the twin's half):
+  the one speed measure that needs no choice of which grains flow;
 - the deposit's slope: a straight line through the final h(y) over each flank where it stands
   between 20 and 80 % of its largest height above the bed, both flanks averaged.
 
@@ -37,6 +42,7 @@ from dem.simulation.scene import SETTLED_PACKING
 
 GRAVITY = 9.81
 MOBILISED = 0.5           # d of displacement that makes a bed grain part of the flow
+ERODED_SHARE = 0.5        # the share of a slice's bed grains above a depth that must have moved
 FRONT = 1.0               # d above the bed that marks the front
 BODY = 2.0                # d of flowing depth for a slice's speed to count
 KINETIC_REST = 1e-4       # share of the peak kinetic energy below which the collapse is at rest
@@ -63,6 +69,7 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
     d = float((scene.get("particles") or {}).get("diameter") or 2.0 * np.mean(radius[free]))
     y0, y1, z_cut, length = _span(scene)
     width = float((scene.get("channel") or {}).get("width", 1.0)) * d
+    across_periodic = not bool((scene.get("walls") or {}).get("side_walls", True))
     density = float((scene.get("particles") or {}).get("density", 1.0))
     volume = (4.0 / 3.0) * math.pi * radius[free] ** 3
     mass = density * volume
@@ -72,7 +79,7 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
     area = width * (edges[1] - edges[0])
     still = 0.01 * math.sqrt(GRAVITY * d)
 
-    times, heights, ke, body_speed = [], [], [], []
+    times, heights, ke, ke_along, body_speed = [], [], [], [], []
     start = None
     moved = np.zeros(int(free.sum()))
     for frame in frames.iter_frames():
@@ -82,12 +89,16 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
             start = pos.copy()
         dy = pos[:, ALONG] - start[:, ALONG]
         dy -= length * np.round(dy / length)           # the nearest periodic image
-        disp = np.sqrt(dy ** 2 + (pos[:, 0] - start[:, 0]) ** 2 + (pos[:, 2] - start[:, 2]) ** 2)
+        dx = pos[:, 0] - start[:, 0]
+        if across_periodic:
+            dx -= width * np.round(dx / width)
+        disp = np.sqrt(dy ** 2 + dx ** 2 + (pos[:, 2] - start[:, 2]) ** 2)
         moved = np.maximum(moved, disp)
         k = np.clip(np.searchsorted(edges, y, side="right") - 1, 0, n_bins - 1)
         heights.append(np.bincount(k, weights=volume, minlength=n_bins) / (SETTLED_PACKING * area))
         speed = np.linalg.norm(vel, axis=1)
         ke.append(0.5 * float(np.sum(mass * speed ** 2)))
+        ke_along.append(0.5 * float(np.sum(mass * vel[:, ALONG] ** 2)))
         flowing = speed > still
         depth = np.bincount(k[flowing], weights=volume[flowing], minlength=n_bins) / (SETTLED_PACKING * area)
         mom = np.bincount(k[flowing], weights=mass[flowing] * np.abs(vel[flowing, ALONG]), minlength=n_bins)
@@ -109,8 +120,14 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
     kb = np.clip(np.searchsorted(edges, y_start, side="right") - 1, 0, n_bins - 1)
     erosion = np.zeros(n_bins)
     for b in np.unique(kb[mob]):
-        lowest = float(np.min(z_start[mob & (kb == b)]))
-        erosion[b] = max(0.0, z_cut - (lowest - 0.5 * d))
+        # from the bed's top down, the deepest mobilised grain above which at least half the
+        # slice's bed grains moved: the eroded layer, not a lone grain nudged deep down
+        here = np.flatnonzero(bed & (kb == b))
+        order = here[np.argsort(-z_start[here])]
+        share = np.cumsum(mob[order]) / np.arange(1, order.size + 1)
+        ok = np.flatnonzero((share >= ERODED_SHARE) & mob[order])
+        if ok.size:
+            erosion[b] = max(0.0, z_cut - (z_start[order[ok.max()]] - 0.5 * d))
     outside = (centres < y0) | (centres > y1)
     erosion[~outside] = 0.0
 
@@ -118,7 +135,11 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
     h_bed = float(np.median(heights[0][outside]))
     fronts = []
     for h in heights:
-        raised = np.flatnonzero(h > h_bed + FRONT * d)
+        # the rise over the first frame, over three slices (a 1 d slice holds a few grains: the
+        # settled bed's own slices differ by a diameter from one to the next)
+        rise = np.convolve(np.r_[h[-1:] - heights[0][-1:], h - heights[0], h[:1] - heights[0][:1]],
+                           np.ones(3) / 3.0, mode="valid")
+        raised = np.flatnonzero(rise > FRONT * d)
         left = raised[centres[raised] < y0]
         right = raised[centres[raised] > y1]
         run_left = y0 - centres[left.min()] if left.size else 0.0
@@ -126,7 +147,12 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
         fronts.append((max(run_left, 0.0), max(run_right, 0.0)))
     fronts = np.asarray(fronts)
     runout = fronts.mean(axis=1)
-    front_speed = np.gradient(runout, times) if times.size > 1 else np.zeros_like(runout)
+    # the front's speed while it spreads: a line through the runout until it reaches 80 % of its end
+    spreading = np.flatnonzero(runout < 0.8 * runout[-1])
+    front_speed = None
+    if spreading.size >= 3:
+        upto = int(spreading.max()) + 1
+        front_speed = float(stats.linregress(times[:upto], runout[:upto]).slope)
 
     peak = float(ke.max())
     moving = np.flatnonzero(ke >= KINETIC_REST * peak)
@@ -155,8 +181,10 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
                     "mobilised_bed_grains": int(mob.sum()), "bed_grains": int(bed.sum()),
                     "profile_d": (erosion / d).tolist(), "mobilised_over_d": MOBILISED},
         "runout": {"final_m": float(runout[-1]), "final_d": float(runout[-1] / d),
-                   "sides_d": (fronts[-1] / d).tolist(), "largest_front_speed_m_s": float(front_speed.max())},
+                   "sides_d": (fronts[-1] / d).tolist(), "front_speed_m_s": front_speed},
         "largest_body_speed_m_s": float(max(body_speed)), "body_depth_d": BODY,
+        # the along-flow kinetic energy per unit width of one side (the continuum twin's half)
+        "peak_kinetic_energy_along_J_per_m": float(max(ke_along)) / (2.0 * width),
         "kinetic_rest_after_s": rest, "deposit": deposit,
         "y_d": (centres / d).tolist(),
         "series": {"times": (times - t0).tolist(), "kinetic_energy_J": ke.tolist(), "runout_d": (runout / d).tolist(),

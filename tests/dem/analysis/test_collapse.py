@@ -71,6 +71,9 @@ def test_a_collapse_of_known_erosion_runout_and_arrest_is_measured_as_built(tmp_
     assert out["runout"]["sides_d"] == pytest.approx([7.5, 7.5])
     assert out["kinetic_rest_after_s"] == pytest.approx(6 * dt)
     assert out["largest_body_speed_m_s"] == pytest.approx(speed)
+    # every free grain at 0.05 m/s along the flow: 1/2 m v^2 summed, per unit width and side
+    mass = 1035.0 * math.pi / 6 * D ** 3 * (len(bed) + len(column))
+    assert out["peak_kinetic_energy_along_J_per_m"] == pytest.approx(0.5 * mass * speed ** 2 / (2 * 4 * D))
     # the campaign command reads the same file from a job folder and writes the same numbers
     import shutil
 
@@ -104,7 +107,7 @@ def test_sanity_the_continuum_twin_is_the_half_collapse_at_the_model_s_packing()
     assert src["initial"]["eta_left"] == pytest.approx(24 * scale)
     assert src["initial"]["eta_right"] == pytest.approx(10 * scale)
     sol = solve(case)
-    out = twin_measures(sol, 10 * scale, D, 16.7)
+    out = twin_measures(sol, D, 16.7, 1035.0)
     assert abs(sol.conservation_error["Q1"]) < 1e-12
     assert 0.0 <= out["largest_erosion_m"] <= 10 * scale + 1e-12
     assert out["runout_m"] > 0.0 and out["largest_speed_m_s"] > 0.0
