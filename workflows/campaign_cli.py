@@ -341,11 +341,20 @@ def _deposition_rate(args) -> int:
     if fit is None:
         print(f"deposition law not fitted: {out['reason']}; wrote {path}")
         return 0
+    _print_threshold_law(fit, "deposition_speed", (("theta_d_deg", "theta_d (where deposition stops)"),
+                                                   ("phi_deg", "phi")))
+    print(f"wrote {path}")
+    return 0
+
+
+def _print_threshold_law(fit: dict, speed: str, angles) -> None:
+    """The rate and angles of a fitted threshold law (``erosion_rate.fit_threshold_law``) with
+    their intervals; an interval's end beyond sin(phi) = 1 is printed as such."""
     level = round(100 * fit["level"])
-    v = fit["deposition_speed"]
-    print(f"deposition_speed: {v['value']:.4g} m/s ({level} % interval [{v['interval'][0]:.4g}, "
-          f"{v['interval'][1]:.4g}], {fit['dof']} degrees of freedom, reduced chi^2 {fit['reduced_chi2']:.2f})")
-    for key, label in (("theta_d_deg", "theta_d (where deposition stops)"), ("phi_deg", "phi")):
+    v = fit[speed]
+    print(f"{speed}: {v['value']:.4g} m/s ({level} % interval [{v['interval'][0]:.4g}, {v['interval'][1]:.4g}], "
+          f"{fit['dof']} degrees of freedom, reduced chi^2 {fit['reduced_chi2']:.2f})")
+    for key, label in angles:
         e = fit[key]
         iv = e.get("interval")
         if e["value"] is None or not iv:
@@ -353,8 +362,6 @@ def _deposition_rate(args) -> int:
         else:
             ends = [f"{x:.2f}" if x is not None else "beyond the model's range" for x in iv]
             print(f"{label}: {e['value']:.2f} deg ({level} % interval [{ends[0]}, {ends[1]}])")
-    print(f"wrote {path}")
-    return 0
 
 
 def _erosion_rate(args) -> int:
@@ -408,17 +415,8 @@ def _erosion_rate(args) -> int:
               + (f"; the layers that failed down to their base bound the front speed from "
                  f"below at {bound:.3g} m/s" if bound else "") + f"; wrote {path}")
         return 0
-    level = round(100 * fit["level"])
-    v = fit["erosion_speed"]
-    print(f"erosion_speed: {v['value']:.4g} m/s ({level} % interval [{v['interval'][0]:.4g}, {v['interval'][1]:.4g}], "
-          f"{fit['dof']} degrees of freedom, reduced chi^2 {fit['reduced_chi2']:.2f})")
-    for key, label in (("theta_s_deg", "theta_s (surface angle at rest)"), ("phi_start_deg", "phi_start")):
-        e = fit[key]
-        iv = e.get("interval")
-        if e["value"] is None or not iv or None in iv:
-            print(f"{label}: not determined ({e.get('reason', 'outside the physical range')})")
-        else:
-            print(f"{label}: {e['value']:.2f} deg ({level} % interval [{iv[0]:.2f}, {iv[1]:.2f}])")
+    _print_threshold_law(fit, "erosion_speed", (("theta_s_deg", "theta_s (surface angle at rest)"),
+                                                ("phi_start_deg", "phi_start")))
     print(f"wrote {path}")
     return 0
 

@@ -26,9 +26,7 @@ slope sin(phi)).
 """
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -85,21 +83,11 @@ def deposition_rate_from_campaign(folder, fraction: float = 0.1, progress=print)
     frames are listed with the reason and left out."""
     from dem.analysis.erosion_front import arrest, velocity_profiles
     from dem.particles.frames import ParticleFrames
-    from workflows.results import results_table
+    from workflows.results import finished_frames
 
-    folder = Path(folder)
-    table = results_table(folder)     # the job folders themselves: works while the campaign runs
     jobs, left_out = [], {}
-    done = table[table["status"] == "done"]
-    for k, (_, row) in enumerate(done.iterrows()):
+    for row, path, run in finished_frames(folder, "deposition-rate", left_out, progress):
         job = row["job"]
-        path = folder / "jobs" / job / "run" / "particles.h5"
-        if not path.exists():
-            left_out[job] = "no particles.h5 (the run sampled nothing)"
-            continue
-        progress(f"[deposition-rate] {k + 1}/{len(done)} job {job}: reading {path.stat().st_size / 1e6:.0f} MB "
-                 "of frames")
-        run = json.loads((path.parent / "run.json").read_text()) if (path.parent / "run.json").exists() else {}
         slope = float(row["scene.channel.slope"])
         out = arrest(velocity_profiles(ParticleFrames.open(path)), drop_time(run), fraction=fraction)
         entry = {"job": job, "slope_deg": slope, "diameter": float(row["scene.particles.diameter"]), **out}

@@ -139,27 +139,15 @@ def erosion_rate_from_campaign(folder, threshold: float = 0.01, progress=print) 
     interface threshold ``threshold`` x sqrt(g d) and the spread over the others), and the law's
     fit over the slopes. Jobs without frames, or whose front never crossed the layer inside the
     frames, are listed with the reason and left out."""
-    import json
-    from pathlib import Path
-
     from dem.analysis.erosion_front import THRESHOLDS, front_speeds, velocity_profiles
     from dem.particles.frames import ParticleFrames
-    from workflows.results import results_table
+    from workflows.results import finished_frames
 
-    folder = Path(folder)
-    table = results_table(folder)     # the job folders themselves: works while the campaign runs
     thresholds = tuple(sorted(set(THRESHOLDS) | {threshold}))
     key = f"{threshold:g}"
     jobs, left_out = [], {}
-    done = table[table["status"] == "done"]
-    for k, (_, row) in enumerate(done.iterrows()):
+    for row, path, run in finished_frames(folder, "erosion-rate", left_out, progress):
         job = row["job"]
-        path = folder / "jobs" / job / "run" / "particles.h5"
-        if not path.exists():
-            left_out[job] = "no particles.h5 (the run sampled nothing)"
-            continue
-        progress(f"[erosion-rate] {k + 1}/{len(done)} job {job}: reading {path.stat().st_size / 1e6:.0f} MB of frames")
-        run = json.loads((path.parent / "run.json").read_text()) if (path.parent / "run.json").exists() else {}
         # the tilt starts where the settling ends (the run's phases: settle, tilt, flow, sample)
         onset = ((run.get("phases") or {}).get("settle") or {}).get("time")
         fronts = front_speeds(velocity_profiles(ParticleFrames.open(path)), thresholds, onset=onset)

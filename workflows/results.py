@@ -99,3 +99,22 @@ def read_results(out: Path):
         cols = json.loads(f.attrs["columns"])
         data = {c: (f[c].asstr()[()] if f[c].dtype.kind == "O" else f[c][()]) for c in cols}
     return pd.DataFrame(data)[cols]
+
+
+def finished_frames(folder, tag: str, left_out: dict, progress=print):
+    """(row, particles.h5 path, run.json as a dict) of each finished job of a campaign folder that
+    has frames, in the table's order (``results_table``: the job folders themselves, so it works
+    while the campaign runs); a finished job without frames goes into ``left_out`` with the
+    reason. ``tag`` names the analysis in the progress lines."""
+    folder = Path(folder)
+    table = results_table(folder)
+    done = table[table["status"] == "done"]
+    for k, (_, row) in enumerate(done.iterrows()):
+        job = row["job"]
+        path = folder / "jobs" / job / "run" / "particles.h5"
+        if not path.exists():
+            left_out[job] = "no particles.h5 (the run sampled nothing)"
+            continue
+        progress(f"[{tag}] {k + 1}/{len(done)} job {job}: reading {path.stat().st_size / 1e6:.0f} MB of frames")
+        record = path.parent / "run.json"
+        yield row, path, (json.loads(record.read_text()) if record.exists() else {})
