@@ -101,7 +101,16 @@ def _run_and_analyse(job: Path, ranks: int, analysis: dict, verdicts_done: tuple
             return state
         state.update(status="failed", reason=f"run verdict {record.verdict!r}: {record.reason}")
         return state
-    _analyse(scene, run_dir, job / "analysis", analysis)
+    from dem.analysis.measures import NoFlowError
+
+    try:
+        _analyse(scene, run_dir, job / "analysis", analysis)
+    except NoFlowError as exc:
+        if not scene.run.sample_unsteady:
+            raise
+        # frames of a pile at rest (a collapse's deposit, an arrest): the steady-flow analysis
+        # has no flow to measure, the frames are the product (dem.analysis.collapse reads them)
+        state.update(analysed=False, analysis_reason=f"{type(exc).__name__}: {exc}")
     return state
 
 

@@ -60,8 +60,10 @@ def ship(campaign_dir, dest, *, command: str | None = None) -> dict:
         if job_state(job)["status"] != "done":
             pending.append(jid)
             continue
-        # a job done by its verdict alone (Campaign.verdicts_done: an arrested layer) has no analysis
-        products = PRODUCTS if job_state(job).get("sampled", True) else PRODUCTS[:3]
+        # a job done by its verdict alone (Campaign.verdicts_done: an arrested layer), or whose
+        # frames hold a pile at rest (job_worker: not analysed), has no analysis
+        state = job_state(job)
+        products = PRODUCTS if state.get("sampled", True) and state.get("analysed", True) else PRODUCTS[:3]
         for rel, name in products:
             if not (job / rel).exists():
                 raise ValueError(f"job {jid}: {rel} is missing although job.json says done")

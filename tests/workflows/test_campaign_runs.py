@@ -129,6 +129,42 @@ def test_a_verdict_the_campaign_takes_as_its_result_finishes_the_job_as_done(tmp
         ["job.json", "run.json", "scene.toml"], summary
 
 
+def test_frames_of_a_pile_at_rest_finish_the_job_as_done_without_the_flow_analysis(tmp_path):
+    """A layer on a level flat base sampled regardless of its verdict (sample_unsteady), run in
+    LAMMPS; its frames are then set at rest (every velocity 0: the known answer "no flow") and the
+    job run again, which reuses the run: the steady-flow analysis refuses the frames, and the job
+    is done with them, marked not analysed with the reason; shipping copies its scene and run
+    records."""
+    import shutil
+
+    from tests.workflows.conftest import TINY
+    from workflows.ship import ship
+
+    path = tmp_path / "rest.toml"
+    path.write_text(f'[campaign]\nname = "rest"\nbase = "{TINY}"\n\n[base]\n'
+                    "run = { settle_time = 0.1, tilt_time = 0.001, flow_time = 0.0, steady_window = 0.025, "
+                    "steady_windows = 2, check_interval = 0.005, sample_time = 0.01, sample_unsteady = true }\n"
+                    'channel = { base = "flat" }\nwalls = { side_walls = false }\n\n'
+                    '[sweep]\n"channel.slope" = [0.0]\n\n[analysis]\nblocks = 2\n')
+    out = tmp_path / "out"
+    campaign = Campaign.from_toml(path)
+    run_campaign(campaign, out, workers=1, log=lambda m: None)
+    (scene,) = campaign.scenes()
+    job = out / "jobs" / scene.id
+    with h5py.File(job / "run" / "particles.h5", "r+") as f:
+        f["particles/all/velocity/value"][...] = 0.0
+    (job / "job.json").unlink(missing_ok=True)
+    shutil.rmtree(job / "analysis", ignore_errors=True)
+    again = run_campaign(campaign, out, workers=1, log=lambda m: None)
+    assert again.done == [scene.id] and not again.failed, again.failed
+    state = job_state(job)
+    assert state["status"] == "done" and state["run_reused"]
+    assert state["analysed"] is False and "NoFlowError" in state["analysis_reason"]
+    ship(out, tmp_path / "shipped")
+    assert sorted(p.name for p in (tmp_path / "shipped" / "jobs" / scene.id).iterdir()) == \
+        ["job.json", "run.json", "scene.toml"]
+
+
 def test_verdicts_done_outside_the_run_verdicts_are_refused_in_one_line(tmp_path):
     from workflows.campaign import CampaignError
 
