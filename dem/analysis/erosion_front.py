@@ -308,6 +308,8 @@ def arrest(p: Profiles, onset: float | None = None, thresholds=ARREST_THRESHOLDS
     rel = {}
     for share in sorted(set(RELATIVE_FRACTIONS) | {fraction}):
         z_rel = relative_interface(p, share)
+        if share == fraction:
+            z_main = z_rel            # kept for the series below
         ok = np.isfinite(z_rel) & flowing
         r = {"fraction": share, "frames": int(ok.sum())}
         if ok.sum() >= 4:
@@ -346,5 +348,5 @@ def arrest(p: Profiles, onset: float | None = None, thresholds=ARREST_THRESHOLDS
     out["base_band_at_rest_after"] = _last_moving(p.times, np.asarray(near_base_speed(p)) * scale, still, t0)
     out["surface_at_rest_after"] = _last_moving(p.times, surf, still, t0)
     out["series"] = {"times": p.times.tolist(), "mean_velocity": mean.tolist(), "surface_velocity": surf.tolist(),
-                     "relative_interface_d": (relative_interface(p, fraction) / p.d).tolist()}
+                     "relative_interface_d": (z_main / p.d).tolist()}
     return out
