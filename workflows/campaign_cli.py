@@ -1,6 +1,7 @@
-"""``granflow campaign run | ship | checkpoint | restore | status | stop-law | erosion-rate | deposition-rate | collapse``, ``granflow calibrate``, ``granflow report``."""
+"""``granflow campaign run | ship | checkpoint | restore | status | stop-law | erosion-rate | deposition-rate | collapse | collapse-fit``, ``granflow calibrate``, ``granflow report``."""
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
@@ -104,6 +105,30 @@ def register(subparsers) -> None:
                      help="the twin's deposition_speed in m/s (default 0)")
     col.add_argument("--cells", type=int, default=240, help="the twin's cells (default 240)")
     col.set_defaults(handler=_collapse)
+
+    cf = group.add_parser(
+        "collapse-fit", help="calibrate v_e and v_d on DEM collapses through their continuum twins",
+        description="Tabulate each collapse job's continuum twin (workflows.collapse.continuum_twin) on a grid of "
+                    "erosion and deposition speeds, and fit both rates to the DEM's measures of every job at once "
+                    "(workflows.collapse_calibration): the rates with Student-t intervals, their covariance, and "
+                    "the twin's bias per observable; writes the fit, the table and a direct twin check at the "
+                    "fitted rates as JSON.")
+    cf.add_argument("collapse_files", type=Path, nargs="+", metavar="COLLAPSE_JSON",
+                    help="collapse.json files of `granflow campaign collapse` (shipped or not)")
+    cf.add_argument("--erosion-speeds", default="0.2:5:13", metavar="LO:HI:N",
+                    help="the grid of v_e in m/s, geometric (default 0.2:5:13)")
+    cf.add_argument("--deposition-speeds", default="0.3:60:10", metavar="LO:HI:N",
+                    help="the grid of v_d in m/s, geometric (default 0.3:60:10)")
+    cf.add_argument("--fit", default="erosion,runout,deposit", metavar="OBS,...",
+                    help="the observables fitted (of erosion, runout, deposit, rest, energy; default "
+                         "erosion,runout,deposit); the others are predicted and compared")
+    cf.add_argument("--phi", type=float, default=16.7, metavar="DEG", help="the twin's dynamic friction angle (default 16.7)")
+    cf.add_argument("--phi-start", type=float, default=25.0, metavar="DEG", help="the twin's static angle (default 25)")
+    cf.add_argument("--cells", type=int, default=240, help="the twin's cells (default 240)")
+    cf.add_argument("--table-from", type=Path, default=None, metavar="JSON",
+                    help="reuse the twin table of an earlier output on the same files and grid (no twin runs)")
+    cf.add_argument("-o", "--output", type=Path, required=True, help="output file (JSON)")
+    cf.set_defaults(handler=_collapse_fit)
 
     dep = group.add_parser(
         "deposition-rate", help="fit the deposition law's rate to decelerating layers "
@@ -292,6 +317,63 @@ def _collapse_twins(jobs, args) -> list:
                   + (f"{rest:.3g} s" if rest is not None else "not by the end")
                   + (f", deposit {m['deposit_slope_deg']:.1f} deg" if m["deposit_slope_deg"] is not None else ""))
     return rows
+
+
+def _collapse_fit(args) -> int:
+    import json
+
+    import numpy as np
+
+    from granflow_io import write_text
+    from workflows.collapse_calibration import OBSERVABLES, calibrate, speed_grid
+
+    fitted = [o.strip() for o in args.fit.split(",") if o.strip()]
+    bad = [o for o in fitted if o not in OBSERVABLES]
+    if bad or len(fitted) < 1:
+        raise SystemExit(f"granflow: campaign collapse-fit: --fit = {args.fit!r}: {', '.join(bad) or 'empty'} "
+                         f"not among {', '.join(OBSERVABLES)}")
+    try:
+        ve = speed_grid(args.erosion_speeds, "--erosion-speeds")
+        vd = speed_grid(args.deposition_speeds, "--deposition-speeds")
+    except ValueError as exc:
+        raise SystemExit(f"granflow: campaign collapse-fit: {exc}") from None
+    for f in args.collapse_files:
+        if not f.is_file():
+            raise SystemExit(f"granflow: campaign collapse-fit: COLLAPSE_JSON = {str(f)!r} is not a file "
+                             "(run `granflow campaign collapse DIR` first)")
+    table = None
+    if args.table_from:
+        old = json.loads(args.table_from.read_text())
+        table = np.array(old["table"], dtype=float)
+    out = calibrate(args.collapse_files, ve, vd, {"phi_start": args.phi_start, "rest_layer": 0.3},
+                    {"phi": args.phi}, cells=args.cells, fitted=fitted, table=table,
+                    progress=lambda m: print(m, file=sys.stderr))
+    write_text(args.output, json.dumps(out, indent=2))
+    fit = out["fit"]
+    if not fit.get("converged"):
+        print(f"no fit: {fit.get('reason')}; wrote {args.output}")
+        return 1
+    for key, label in (("erosion_speed", "v_e"), ("deposition_speed", "v_d")):
+        r = fit["rates"][key]
+        lo, hi = r["interval_m_s"]
+        print(f"{label} = {r['value_m_s']:.3g} m/s, {100 * fit['confidence']:.0f} % interval [{lo:.3g}, {hi:.3g}] "
+              f"(grid {r['grid_m_s'][0]:g}-{r['grid_m_s'][1]:g})")
+    print(f"{fit['n']} measures of {len(out['jobs'])} jobs, {fit['dof']} degrees of freedom, residual "
+          f"{100 * fit['residual_std_log']:.1f} % (log), correlation of ln v_e and ln v_d {fit['correlation']:.2f}"
+          + (f"; ON THE GRID'S EDGE: {', '.join(fit['on_grid_edge'])}" if fit["on_grid_edge"] else ""))
+    for o, p in fit["per_observable"].items():
+        print(f"  {o:8s} {'fitted   ' if p['fitted'] else 'predicted'} twin / DEM {p['twin_over_dem_mean']:.3g} "
+              f"(rms {100 * p['rms_log_ratio']:.0f} %, {p['n']} jobs)")
+    for row in out["leave_one_out"]:
+        if "rates_m_s" in row:
+            job = out["jobs"][row["job"]]
+            print(f"  without job {job['job']} (a {job['aspect_ratio'] or float('nan'):.2f}, bed {job['bed_depth_d']:.1f} d): "
+                  f"v_e {row['rates_m_s'][0]:.3g}, v_d {row['rates_m_s'][1]:.3g} m/s; its twin / DEM "
+                  + ", ".join(f"{o} {v:.3g}" for o, v in row["twin_over_dem"].items()))
+    worst = max((abs(math.log(c["spline_over_direct"])) for c in out.get("check_at_fit", [])), default=0.0)
+    print(f"spline against direct twin runs at the fitted rates: largest difference {100 * worst:.1f} %; "
+          f"wrote {args.output}")
+    return 0
 
 
 def _deposition_rate(args) -> int:

@@ -65,12 +65,12 @@ def twin_measures(solution, d: float, phi_deg: float, rho_s: float, column_edge:
     furthest cell beyond the edge whose surface rose a grain, ``d``), the largest speed, and
     that of the flowing layer where it is at least dem.analysis.collapse.BODY grains deep, the
     peak kinetic energy per unit width (``rho_s``: the grains' density),
-    the time the kinetic energy falls below 1e-4 of its peak, and the deposit's slope
-    (continuum.cases.deposit)."""
+    the time the kinetic energy falls below 1e-4 of its peak, and the deposit's slope measured as
+    the DEM's (``dem.analysis.collapse.flank_slope``: the final surface where it stands 20 to 80 %
+    of its largest rise above the initial bed). ``phi_deg`` is kept for the callers' records."""
     import numpy as np
 
-    from continuum.cases.deposit import deposit_summary
-    from dem.analysis.collapse import BODY
+    from dem.analysis.collapse import BODY, flank_slope
 
     f, x, t = solution.fields, solution.x, solution.t
     beyond = x > column_edge
@@ -80,7 +80,8 @@ def twin_measures(solution, d: float, phi_deg: float, rho_s: float, column_edge:
     moving = np.flatnonzero(ke >= 1e-4 * ke.max())
     last = int(moving.max()) + 1 if moving.size else 0
     raised = beyond & (f["eta"][-1] - f["eta"][0] > d)
-    dep = deposit_summary(solution, phi_deg=phi_deg)
+    # the twin is one flank (the half-collapse), its surface's rise over the bed's initial level
+    dep = flank_slope(x, f["eta"][-1] - f["eta"][0][-1], (np.ones(x.size, dtype=bool),))
     body = f["h"] >= BODY * d
     dx = float(x[1] - x[0])
     # the solids' kinetic energy per unit width, 1/2 rho_s C h U^2 over the cells (the DEM's along
@@ -91,4 +92,4 @@ def twin_measures(solution, d: float, phi_deg: float, rho_s: float, column_edge:
             "largest_body_speed_m_s": float(np.abs(f["U"][body]).max()) if body.any() else 0.0,
             "peak_kinetic_energy_J_per_m": float(energy.max()),
             "kinetic_rest_after_s": float(t[last]) if last < t.size else None,
-            "deposit_slope_deg": dep.get("deposit_slope_deg")}
+            "deposit_slope_deg": dep["slope_deg"] if dep else None}

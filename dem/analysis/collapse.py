@@ -59,6 +59,26 @@ def _span(scene: dict) -> tuple[float, float, float, float]:
     return (*sc.column_span, sc.length_m)
 
 
+def flank_slope(position, rise, sides) -> dict | None:
+    """The deposit's slope: per flank (each of ``sides``, a mask over ``position``) a straight line
+    through the final surface where its ``rise`` above the bed lies between 20 and 80 % of the
+    largest, the flanks' slopes averaged: {"slope_deg", "stderr_deg", "flanks"}, None where no
+    flank has 3 such points. The one definition for the DEM deposit and its continuum twin's."""
+    top = float(np.max(rise))
+    slopes = []
+    for side in sides:
+        flank = side & (rise > 0.2 * top) & (rise < 0.8 * top)
+        if flank.sum() >= 3:
+            fit = stats.linregress(position[flank], rise[flank])
+            slopes.append((abs(float(fit.slope)), float(fit.stderr)))
+    if not slopes:
+        return None
+    s = float(np.mean([a for a, _ in slopes]))
+    e = math.sqrt(sum(b ** 2 for _, b in slopes)) / len(slopes)
+    return {"slope_deg": math.degrees(math.atan(s)), "stderr_deg": math.degrees(e / (1 + s * s)),
+            "flanks": len(slopes)}
+
+
 def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
     """The collapse's erosion, front, speeds, time to rest and deposit (see the module docstring)."""
     scene = frames.scene or {}
@@ -159,20 +179,8 @@ def collapse(frames: ParticleFrames, bin_width: float = 1.0) -> dict:
     last = int(moving.max()) + 1 if moving.size else 0
     rest = float(times[last] - t0) if last < times.size else None
 
-    slopes = []
-    final = heights[-1] - h_bed
-    top = float(final.max())
-    for side in (centres < 0.5 * (y0 + y1), centres > 0.5 * (y0 + y1)):
-        flank = side & (final > 0.2 * top) & (final < 0.8 * top)
-        if flank.sum() >= 3:
-            fit = stats.linregress(centres[flank], heights[-1][flank])
-            slopes.append((abs(float(fit.slope)), float(fit.stderr)))
-    deposit = None
-    if slopes:
-        s = np.mean([a for a, _ in slopes])
-        e = math.sqrt(sum(b ** 2 for _, b in slopes)) / len(slopes)
-        deposit = {"slope_deg": math.degrees(math.atan(s)), "stderr_deg": math.degrees(e / (1 + s * s)),
-                   "flanks": len(slopes)}
+    mid = 0.5 * (y0 + y1)
+    deposit = flank_slope(centres, heights[-1] - h_bed, (centres < mid, centres > mid))
     return {
         "diameter": d, "column": {"y0": y0, "y1": y1, "z_cut": z_cut, "length": length,
                                   "height_above_bed_d": float((heights[0][~outside].mean() - h_bed) / d)},
