@@ -115,8 +115,8 @@ def register(subparsers) -> None:
                     "fitted rates as JSON.")
     cf.add_argument("collapse_files", type=Path, nargs="+", metavar="COLLAPSE_JSON",
                     help="collapse.json files of `granflow campaign collapse` (shipped or not)")
-    cf.add_argument("--erosion-speeds", default="0.2:5:13", metavar="LO:HI:N",
-                    help="the grid of v_e in m/s, geometric (default 0.2:5:13)")
+    cf.add_argument("--erosion-speeds", default="0.2:5:19", metavar="LO:HI:N",
+                    help="the grid of v_e in m/s, geometric (default 0.2:5:19)")
     cf.add_argument("--deposition-speeds", default="0.3:60:10", metavar="LO:HI:N",
                     help="the grid of v_d in m/s, geometric (default 0.3:60:10)")
     cf.add_argument("--fit", default="erosion,runout,deposit", metavar="OBS,...",
