@@ -127,6 +127,8 @@ def register(subparsers) -> None:
     cf.add_argument("--cells", type=int, default=240, help="the twin's cells (default 240)")
     cf.add_argument("--table-from", type=Path, default=None, metavar="JSON",
                     help="reuse the twin table of an earlier output on the same files and grid (no twin runs)")
+    cf.add_argument("--exclude", default="", metavar="JOB,...",
+                    help="job ids left out of the fit (with --table-from: their rows of the old table)")
     cf.add_argument("-o", "--output", type=Path, required=True, help="output file (JSON)")
     cf.set_defaults(handler=_collapse_fit)
 
@@ -345,9 +347,13 @@ def _collapse_fit(args) -> int:
     if args.table_from:
         old = json.loads(args.table_from.read_text())
         table = np.array(old["table"], dtype=float)
-    out = calibrate(args.collapse_files, ve, vd, {"phi_start": args.phi_start, "rest_layer": 0.3},
-                    {"phi": args.phi}, cells=args.cells, fitted=fitted, table=table,
-                    progress=lambda m: print(m, file=sys.stderr))
+    try:
+        out = calibrate(args.collapse_files, ve, vd, {"phi_start": args.phi_start, "rest_layer": 0.3},
+                        {"phi": args.phi}, cells=args.cells, fitted=fitted, table=table,
+                        exclude=[j.strip() for j in args.exclude.split(",") if j.strip()],
+                        progress=lambda m: print(m, file=sys.stderr))
+    except ValueError as exc:
+        raise SystemExit(f"granflow: campaign collapse-fit: {exc}") from None
     write_text(args.output, json.dumps(out, indent=2))
     fit = out["fit"]
     if not fit.get("converged"):

@@ -238,10 +238,11 @@ def leave_one_out(table: np.ndarray, observed: np.ndarray, erosion_speeds, depos
 
 def calibrate(collapse_files: Sequence, erosion_speeds, deposition_speeds, parameters: dict, closure: dict,
               cells: int = 240, fitted: Sequence[str] = FITTED, table: np.ndarray | None = None,
-              progress: Callable[[str], None] = print) -> dict:
+              exclude: Sequence[str] = (), progress: Callable[[str], None] = print) -> dict:
     """The whole calibration: the jobs of each ``collapse.json`` (of ``granflow campaign collapse``),
-    their twins on the grid (or ``table`` from an earlier run on the same jobs and grid), the
-    fit, and a direct twin run per job at the fitted rates against the spline's prediction."""
+    their twins on the grid (or ``table`` from an earlier run on the same files and grid), the
+    fit, and a direct twin run per job at the fitted rates against the spline's prediction.
+    Jobs whose ids are in ``exclude`` are left out of the fit (and of a given table)."""
     import json
     from pathlib import Path
 
@@ -251,13 +252,20 @@ def calibrate(collapse_files: Sequence, erosion_speeds, deposition_speeds, param
         if not entries:
             raise ValueError(f"collapse file {f}: no analysed jobs")
         jobs += [{**e, "source": str(f)} for e in entries]
+    unknown = sorted(set(exclude) - {job["job"] for job in jobs})
+    if unknown:
+        raise ValueError(f"exclude: {', '.join(unknown)} is not a job of {', '.join(map(str, collapse_files))}")
     observables = list(OBSERVABLES)
     ve, vd = np.asarray(erosion_speeds, float), np.asarray(deposition_speeds, float)
-    if table is None:
-        table = twin_table(jobs, ve, vd, parameters, closure, cells, observables, progress)
-    elif table.shape != (len(jobs), len(observables), ve.size, vd.size):
+    if table is not None and table.shape != (len(jobs), len(observables), ve.size, vd.size):
         raise ValueError(f"table: shape {table.shape} is not (jobs, observables, erosion speeds, deposition "
                          f"speeds) = {(len(jobs), len(observables), ve.size, vd.size)}")
+    kept = [k for k, job in enumerate(jobs) if job["job"] not in set(exclude)]
+    jobs = [jobs[k] for k in kept]
+    if table is None:
+        table = twin_table(jobs, ve, vd, parameters, closure, cells, observables, progress)
+    else:
+        table = table[kept]
     observed = dem_values(jobs, observables)
     fit = fit_rates(table, observed, ve, vd, observables, fitted)
     loo = leave_one_out(table, observed, ve, vd, observables, fitted) if len(jobs) >= 3 else []
@@ -268,7 +276,7 @@ def calibrate(collapse_files: Sequence, erosion_speeds, deposition_speeds, param
                      if job.get("column_length") else None}
                     for job in jobs],
            "observables": {o: OBSERVABLES[o][2] for o in observables}, "fitted": list(fitted),
-           "parameters": parameters, "closure": closure, "cells": cells,
+           "parameters": parameters, "closure": closure, "cells": cells, "excluded": list(exclude),
            "erosion_speeds_m_s": ve.tolist(), "deposition_speeds_m_s": vd.tolist(),
            "dem": np.where(np.isfinite(observed), observed, None).tolist(),
            "table": np.where(np.isfinite(table), table, None).tolist(), "fit": fit,

@@ -97,6 +97,14 @@ def test_sanity_the_cli_fits_the_shipped_collapses_through_real_twins(tmp_path, 
     second = json.loads(again.read_text())
     assert second["fit"]["rates"] == first["fit"]["rates"]
     assert "v_e = " in capsys.readouterr().out
+    # one job left out of the same table: its rows go, the fit has 3 measures of the other
+    one = tmp_path / "one.json"
+    dropped = first["jobs"][0]["job"]
+    main(args[:-1] + [str(one), "--table-from", str(out), "--exclude", dropped])
+    kept = json.loads(one.read_text())
+    assert [j["job"] for j in kept["jobs"]] == [first["jobs"][1]["job"]] and kept["fit"]["n"] == 3
+    with pytest.raises(SystemExit, match="exclude: nojob is not a job of"):
+        main(args[:-1] + [str(one), "--table-from", str(out), "--exclude", "nojob"])
 
 
 def test_a_malformed_grid_is_refused_with_the_option_named(tmp_path):
