@@ -133,6 +133,7 @@ def section(fig_dir: Path, out: Path, *, data_dir: Path = DATA, campaign_widths=
     md += _width_table(ws)
     md += _slope_note(ws)
     md += _sensitivity(df)
+    md += _depth_law(df)
     md += _length_check(df)
     md += softness_section(softness_dir)
     if campaign_widths is not None and len(campaign_widths):
@@ -217,6 +218,44 @@ def _sensitivity(df) -> list[str]:
         md.append(f"| {row['scene.channel.fill_height']:.0f} | {row['scene.walls.friction']:.2f} | "
                   f"{row['h_mean'] / d:.3g} | {row['Fr']:.3g} | " + " | ".join(
                       f"{row[r]:.3g} +- {row[f'{r}_stderr']:.2g}" for r in ("r_h", "r_U", "r_C")) + " |")
+    return md + [""]
+
+
+def _depth_law(df) -> list[str]:
+    """The ratios against h/d over the 40 d depth series (reference wall friction, 10 d long):
+    r = r_t + b_h (h/d - h_t/d), read at the 11 d fill's depth h_t (the width series' depth), with
+    Student-t intervals on the fit's degrees of freedom and its chi^2 test. Fr changes with the
+    depth along the series, so b_h carries the change of Fr as well."""
+    at40 = df[np.isclose(df["scene.channel.width"], 40.0) & np.isclose(df["scene.channel.length"], 10.0)
+              & np.isclose(df["scene.walls.friction"], REFERENCE_WALL_FRICTION)]
+    if at40["scene.channel.fill_height"].nunique() < 3:
+        return []
+    at40 = at40.sort_values("scene.channel.fill_height")
+    h = (at40["h_mean"] / at40["scene.particles.diameter"]).to_numpy(float)
+    ref = at40[np.isclose(at40["scene.channel.fill_height"], 11.0)]
+    if ref.empty:
+        return []
+    h_t = float(ref["h_mean"].iloc[0] / ref["scene.particles.diameter"].iloc[0])
+    fr = at40["Fr"].to_numpy(float)
+    slope = at40["scene.channel.slope"].to_numpy(float)
+    md = [f"The ratios against the flow depth at W = 40 d ({len(h)} depths, h/d {h.min():.3g} to {h.max():.3g}; "
+          f"slopes {slope.min():.3g} to {slope.max():.3g} deg, Fr {fr.min():.3g} to {fr.max():.3g}: the depth "
+          "term carries the change of Fr too), "
+          f"r = r_t + b_h (h/d - h_t/d) at h_t/d = {h_t:.3g} (the width series' depth):", "",
+          "| ratio | r_t (95 % interval) | b_h per grain of depth (95 % interval) | dof | chi^2 p | "
+          "change from h_t to 2 h_t |", "|---|---|---|---|---|---|"]
+    for r in ("r_h", "r_U", "r_C"):
+        fit = ratio_law.fit_ratio(at40[r].to_numpy(float), at40[f"{r}_stderr"].to_numpy(float),
+                                  np.full(h.size, 40.0), h_over_d=h, target_width_over_d=40.0, target_h_over_d=h_t)
+        if not fit["converged"]:
+            md.append(f"| {r} | {fit['reason']} | | | | |")
+            continue
+        t, b = fit["at_target"], fit["parameters"]["b_h_over_d"]
+        p = fit["p_value"]
+        md.append(f"| {r} | {t['value']:.3g} ({t['confidence_interval'][0]:.3g} to {t['confidence_interval'][1]:.3g}) | "
+                  f"{b['value']:+.3g} ({b['interval'][0]:+.3g} to {b['interval'][1]:+.3g}) | {fit['dof']} | "
+                  + (f"{p:.2g}{' (rejected: not linear in h/d)' if fit['rejected'] else ''}" if p is not None else "")
+                  + f" | {b['value'] * h_t:+.3g} |")
     return md + [""]
 
 

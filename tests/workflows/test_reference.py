@@ -122,3 +122,20 @@ def test_length_check_compares_the_longer_run_with_its_10_d_twin(tmp_path):
     assert "r_U +0.030 +- 0.014 (2.1 standard errors)" in md
     assert "r_h +0.000 +- 0.014 (0.0 standard errors)" in md
     assert reference._length_check(df[df["job"] != "long"]) == []      # no longer run: no section
+
+
+def test_depth_law_recovers_a_known_slope_in_h_over_d(tmp_path):
+    # three fills at 40 d whose ratios are linear in h/d by construction (r_U = 2 - 0.04 (h/d - 11)),
+    # the other two flat: the fit gives back b_h and the value at the 11 d fill's depth
+    rows = []
+    for k, (fill, h_d) in enumerate(((6.0, 6.5), (11.0, 11.0), (24.0, 23.5))):
+        row = {"job": f"j{k}", "status": "done", "scene.channel.width": 40.0, "scene.channel.length": 10.0,
+               "scene.channel.fill_height": fill, "scene.walls.friction": 0.3, "scene.particles.diameter": 7.5e-4,
+               "h_mean": h_d * 7.5e-4, "Fr": 1.0 + 0.1 * h_d, "scene.channel.slope": 24.0}
+        for r, (r_t, b) in {"r_h": (1.1, 0.0), "r_U": (2.0, -0.04), "r_C": (1.2, 0.0)}.items():
+            row[r], row[f"{r}_stderr"] = r_t + b * (h_d - 11.0), 0.01
+        rows.append(row)
+    md = "\n".join(reference._depth_law(pd.DataFrame(rows)))
+    assert "at h_t/d = 11 (the width series' depth)" in md
+    assert "| r_U | 2 (2 to 2) | -0.04 (-0.04 to -0.04) | 1 |" in md
+    assert reference._depth_law(pd.DataFrame(rows[:2])) == []     # two depths: no fit
