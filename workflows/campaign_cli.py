@@ -67,8 +67,10 @@ def register(subparsers) -> None:
         description="Bracket theta_stop(h) at each depth of DIR's finished jobs (arrested below, flowing above), "
                     "fit tan(theta_stop) = mu_1 + (mu_2 - mu_1) L / (L + h) and print the continuum case "
                     "parameters phi, phi_start and stop_depth with intervals; writes DIR/stop_law.json.")
-    stop.add_argument("campaign_dir", type=Path, metavar="DIR", help="campaign folder (of `campaign run`)")
-    stop.add_argument("-o", "--output", type=Path, help="output file (default DIR/stop_law.json)")
+    stop.add_argument("campaign_dirs", type=Path, nargs="+", metavar="DIR",
+                      help="campaign folder (of `campaign run`) or shipped data folder (its results.csv); "
+                           "several are fitted together, a job in more than one counted once")
+    stop.add_argument("-o", "--output", type=Path, help="output file (default the first DIR/stop_law.json)")
     stop.set_defaults(handler=_stop_law)
 
     ero = group.add_parser(
@@ -234,11 +236,10 @@ def _stop_law(args) -> int:
     import json
 
     from granflow_io import write_text
-    from workflows.results import read_results
-    from workflows.stop_law import stop_law_from_results
+    from workflows.stop_law import stop_law_from_folders
 
-    fit = stop_law_from_results(read_results(args.campaign_dir))
-    out = args.output or args.campaign_dir / "stop_law.json"
+    fit = stop_law_from_folders(args.campaign_dirs)
+    out = args.output or args.campaign_dirs[0] / "stop_law.json"
     write_text(out, json.dumps(fit, indent=2))
     m = fit["model_parameters"]
     level = round(100 * fit["level"])

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 from scipy import optimize, stats
@@ -245,4 +246,29 @@ def stop_law_from_results(df) -> dict:
     fit["unbracketed"] = {f"{d:g}": r for d, r in b["unbracketed"].items()}
     fit["undecided_runs"] = b["undecided"]
     fit["jobs_without_verdict"] = int((~judged).sum())
+    return fit
+
+
+def stop_law_from_folders(folders) -> dict:
+    """``stop_law_from_results`` over several folders fitted together: campaign folders (their
+    results.h5) or shipped data folders (their results.csv), e.g. a scan and its extension that
+    were shipped apart. A job id in more than one folder counts once (the first folder's row)."""
+    import pandas as pd
+
+    from workflows.results import read_results
+
+    tables = []
+    for folder in map(Path, folders):
+        if (folder / "results.h5").is_file():
+            tables.append(read_results(folder))
+        elif (folder / "results.csv").is_file():
+            tables.append(pd.read_csv(folder / "results.csv"))
+        else:
+            raise ValueError(f"DIR = {str(folder)!r} has neither results.h5 nor results.csv (a campaign or "
+                             "shipped data folder)")
+    df = pd.concat(tables, ignore_index=True)
+    if "job" in df:
+        df = df.drop_duplicates(subset="job", keep="first")
+    fit = stop_law_from_results(df.reset_index(drop=True))
+    fit["folders"] = [str(f) for f in folders]
     return fit

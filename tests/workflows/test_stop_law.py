@@ -152,3 +152,30 @@ def test_sanity_the_thick_layer_scan_keeps_the_protocol_but_the_flow_time_and_ad
     same = ("start_slope", "start_time", "steady_window", "steady_windows", "steady_time_constant")
     assert {tuple(getattr(s.run, k) for k in same) for s in thin + thick} == {(30.0, 0.5, 0.5, 3, 1.0)}
     assert not {s.channel.fill_height for s in thin} & {s.channel.fill_height for s in thick}
+
+
+def test_two_shipped_tables_fit_as_one_scan(tmp_path, capsys):
+    # a synthetic scan split over two shipped folders (results.csv), one job in both: the fit of
+    # the two together is the fit of the whole table, the shared job counted once
+    from workflows.cli import main
+    from workflows.stop_law import stop_law_from_folders
+
+    theta = np.degrees(np.arctan(stop_law(DEPTHS, TRUE["mu_1"], TRUE["mu_2"], TRUE["L"])))
+    rows = []
+    for depth, th in zip(DEPTHS, theta):
+        for slope in np.arange(18.0, 27.0, 0.5):
+            rows.append({"job": f"h{depth:g}-s{slope:g}", "status": "done", "scene.channel.fill_height": depth,
+                         "scene.channel.slope": slope, "verdict": "arrested" if slope < th else "steady"})
+    whole = pd.DataFrame(rows)
+    deep = whole["scene.channel.fill_height"] >= np.median(DEPTHS)
+    for name, part in (("scan", whole[~deep | (whole.index == whole.index[deep][0])]), ("thick", whole[deep])):
+        (tmp_path / name).mkdir()
+        part.to_csv(tmp_path / name / "results.csv", index=False)
+    both = stop_law_from_folders([tmp_path / "scan", tmp_path / "thick"])
+    alone = stop_law_from_results(whole)
+    assert both["depth_d"] == alone["depth_d"]
+    assert both["parameters"]["L"]["value"] == alone["parameters"]["L"]["value"]
+    assert main(["campaign", "stop-law", str(tmp_path / "scan"), str(tmp_path / "thick")]) == 0
+    assert (tmp_path / "scan" / "stop_law.json").is_file()
+    assert main(["campaign", "stop-law", str(tmp_path / "scan"), str(tmp_path / "none")]) == 2
+    assert "has neither results.h5 nor results.csv" in capsys.readouterr().err
