@@ -29,7 +29,8 @@ def test_restored_shipped_jobs_are_skipped_by_the_campaign_and_keep_their_coeffi
     dirs = prepare(campaign, out)
     todo, skipped = _select(dirs, analysis_key(campaign.analysis, campaign.verdicts_done), False)
     assert sorted(skipped) == sorted(shipped["job"])
-    assert len(todo) == len(dirs) - len(skipped) > 0
+    # what is left to run is what is not shipped (nothing, once the whole campaign is shipped)
+    assert len(todo) == len(dirs) - len(skipped)
     # the campaign's own table of the laid-out folder gives the shipped table's ratios
     table = results_table(out).set_index("job")
     for _, row in shipped.iterrows():
